@@ -1,0 +1,131 @@
+"""``info TAKE_DIR [--take T] [--json]``: what a take holds, and whether it is valid.
+
+Exit 0 when the take is valid (or, at a database root without ``--take``, after
+listing the takes found), 1 when it is not, 2 on usage errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ._common import EXIT_OK, add_take_arguments, open_take_from_args, print_warnings, run_main
+
+
+def parser() -> argparse.ArgumentParser:
+    """Command-line interface."""
+    p = argparse.ArgumentParser(
+        prog='info', description='Inspect and validate an MPI08 take: files, frames, views, '
+        'sensors, mesh and calibration checks.')
+    add_take_arguments(p)
+    p.add_argument('--json', action='store_true', help='print a JSON object instead of text')
+    return p
+
+
+def summary(take) -> dict:
+    """The take's facts as a JSON-ready dict (the ``--json`` output)."""
+    from ..mapping import names
+
+    width, height = take.image_size()
+    files = take.files
+    return {
+        'take': take.take_id,
+        'actor': files.actor, 'sequence': files.sequence, 'take_number': files.take,
+        'frames': take.num_frames,
+        'fps': take.fps,
+        'duration_s': take.num_frames / take.fps,
+        'views': list(take.views),
+        'image_size': [width, height],
+        'orientations': take.orientation_variant,
+        'sensors': [{'name': name, 'joint_id': int(joint), 'body_part': part,
+                     'topic': names.absolute(names.imu_topic(name))}
+                    for name, joint, part in zip(take.sensors.names, take.sensors.joint_ids,
+                                                 take.sensors.body_parts)],
+        'mesh': {'vertices': take.mesh.num_vertices, 'faces': take.mesh.num_faces,
+                 'joints': take.mesh.num_joints,
+                 'skinning_weights': take.mesh.num_skinning_weights,
+                 'face_index_base': take.mesh.face_index_base,
+                 'height_m': take.mesh.height() * take.length_unit.scale},
+        'length_unit': {'unit': take.length_unit.unit, 'reason': take.length_unit.reason},
+        'up_axis': take.world.up_axis,
+        'calibration': {f'{view:02d}': {'p_relative_error': take.cameras[view].p_error,
+                                        'centre_m': (take.cameras[view].centre *
+                                                     take.length_unit.scale).tolist()}
+                        for view in take.views},
+        'rle': {f'{view:02d}': {'layout': take.silhouettes[view].layout,
+                                'order': take.silhouettes[view].order}
+                for view in take.views},
+        'files': {
+            'root': str(files.root),
+            'mesh': str(files.mesh),
+            'sensors': {variant: str(path) for variant, path in sorted(files.sensors.items())},
+            'projections': {f'{view:02d}': str(path) for view, path in files.projections.items()},
+            'silhouettes': {f'{view:02d}': str(path) for view, path in files.silhouettes.items()},
+            'skipped_views': {f'{view:02d}': why for view, why in files.skipped_views.items()},
+        },
+        'warnings': [str(warning) for warning in take.warnings],
+    }
+
+
+def _print_text(info: dict) -> None:
+    files = info['files']
+    print(f'take {info["take"]} (actor {info["actor"]}, sequence {info["sequence"]}, '
+          f'take {info["take_number"]}) under {files["root"]}')
+    print('files:')
+    print(f'  mesh           {files["mesh"]}')
+    for variant, path in files['sensors'].items():
+        marker = '*' if variant == info['orientations'] else ' '
+        print(f'  sensors{marker}{variant:<11}{path}')
+    for view in files['projections']:
+        print(f'  view {view}        {files["projections"][view]}')
+        print(f'                 {files["silhouettes"][view]}')
+    for view, why in files['skipped_views'].items():
+        print(f'  view {view} skipped: {why}')
+    print(f'frames: {info["frames"]} at {info["fps"]:g} fps ({info["duration_s"]:.3f} s)')
+    width, height = info['image_size']
+    print(f'views: {" ".join(f"{v:02d}" for v in info["views"])} (image {width}x{height})')
+    print(f'sensors ({info["orientations"]}):')
+    for sensor in info['sensors']:
+        print(f'  {sensor["name"]:<20} joint {sensor["joint_id"]:<6} {sensor["topic"]}')
+    mesh = info['mesh']
+    print(f'mesh: {mesh["vertices"]} vertices, {mesh["faces"]} faces ({mesh["face_index_base"]}-'
+          f'based ids), {mesh["joints"]} joints, {mesh["skinning_weights"]} skinning weights; '
+          f'height {mesh["height_m"]:.3f} m; unit {info["length_unit"]["reason"]}; '
+          f'up axis {info["up_axis"]}')
+    print('calibration (P vs [K|0]M relative error; camera centre in m):')
+    for view, check in info['calibration'].items():
+        x, y, z = check['centre_m']
+        rle = info['rle'][view]
+        print(f'  view {view}: {check["p_relative_error"]:.2e}  centre ({x:.3f}, {y:.3f}, '
+              f'{z:.3f})  RLE layout {rle["layout"]}, {rle["order"]}-major')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the take's summary; list the takes at a root with several."""
+    from ..dataset import scan
+
+    if args.take is None and args.silhouette_files is None:
+        takes = scan(args.take_dir).take_ids()
+        if len(takes) > 1:
+            if args.json:
+                print(json.dumps({'root': args.take_dir, 'takes': takes}, indent=2))
+            else:
+                print(f'{len(takes)} takes under {args.take_dir}:')
+                for take_id in takes:
+                    print(f'  {take_id}')
+                print('choose one with --take <actor>_<seq>_<take>')
+            return EXIT_OK
+    take = open_take_from_args(args)
+    print_warnings(take.warnings)
+    info = summary(take)
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        _print_text(info)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point."""
+    sys.exit(run_main(parser(), run, argv))

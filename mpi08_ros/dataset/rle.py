@@ -1,0 +1,195 @@
+"""Run-length encoded silhouette masks: layouts, detection, decoding and encoding.
+
+The MPI08 demo code's exact run-length layout is not documented, so three
+layouts are supported (and detected):
+
+* ``A``: alternating run lengths starting with a background run (which may be
+  0), summing to H*W.
+* ``B``: the first pixel's value (0 or 1), then alternating run lengths summing
+  to H*W.
+* ``C``: (value, count) pairs, values 0/1 or 0/255, counts summing to H*W.
+
+Pixels are visited column-major (MATLAB ``img(:)``) by default, or row-major.
+Masks are always returned row-major, ``uint8`` H x W, 255 = person, 0 = background.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LAYOUTS = ('A', 'B', 'C')
+ORDERS = ('column', 'row')
+#: When several layouts fit every frame of a file, the first of these is taken:
+#: B over A (A would put the person on the image corner in every frame), and C
+#: over A (A would make every frame all-person).
+PREFERENCE = ('B', 'C', 'A')
+
+FOREGROUND = 255
+
+
+@dataclass(frozen=True)
+class Runs:
+    """One frame's decoded run structure: foreground intervals in visiting order.
+
+    Attributes:
+        starts: (R,) int64 flat start index of each foreground run.
+        ends: (R,) int64 flat end index (exclusive).
+    """
+
+    starts: np.ndarray
+    ends: np.ndarray
+
+
+def _sums(stream: np.ndarray) -> dict[str, int | None]:
+    """What each layout's runs sum to for this stream (None: layout impossible)."""
+    n = stream.shape[0]
+    total = int(stream.sum()) if n else 0
+    out: dict[str, int | None] = {'A': total}
+    out['B'] = total - int(stream[0]) if n and stream[0] in (0, 1) else None
+    if n and n % 2 == 0:
+        values = stream[0::2]
+        if np.all((values == 0) | (values == 1)) or np.all((values == 0) | (values == 255)):
+            out['C'] = int(stream[1::2].sum())
+        else:
+            out['C'] = None
+    else:
+        out['C'] = None
+    return out
+
+
+def fitting_layouts(stream: np.ndarray, total: int) -> list[str]:
+    """The layouts whose runs sum to ``total`` = H*W for this frame's stream."""
+    if stream.shape[0] == 0 or np.any(stream < 0):
+        return []
+    return [layout for layout, value in _sums(stream).items() if value == total]
+
+
+def describe_sums(stream: np.ndarray, total: int, height: int, width: int) -> str:
+    """Why no layout fits, in words, for error messages."""
+    if stream.shape[0] == 0:
+        return f'the frame has no runs; H*W is {height}x{width} = {total}'
+    negative = np.nonzero(stream < 0)[0]
+    if negative.size:
+        k = int(negative[0])
+        return f'negative run length {int(stream[k])} at position {k + 1}'
+    sums = _sums(stream)
+    parts = [f'runs sum to {sums["A"]} (layout A)']
+    if sums['B'] is not None:
+        parts.append(f'{sums["B"]} after the first value (B)')
+    if sums['C'] is not None:
+        parts.append(f'counts sum to {sums["C"]} (C)')
+    return ', '.join(parts) + f'; H*W is {height}x{width} = {total}'
+
+
+def choose_layout(candidates: set[str]) -> str:
+    """The preferred layout among those that fit (see :data:`PREFERENCE`)."""
+    for layout in PREFERENCE:
+        if layout in candidates:
+            return layout
+    raise ValueError('no candidate layout')
+
+
+def foreground_runs(stream: np.ndarray, layout: str) -> Runs:
+    """Foreground intervals (flat, visiting order) of a stream in a given layout.
+
+    The stream must fit the layout (see :func:`fitting_layouts`).
+    """
+    stream = np.asarray(stream, dtype=np.int64)
+    if layout == 'A':
+        lengths = stream
+        first_foreground = 1  # odd runs are the person
+    elif layout == 'B':
+        lengths = stream[1:]
+        first_foreground = 0 if stream[0] == 1 else 1
+    elif layout == 'C':
+        lengths = stream[1::2]
+        ends = np.cumsum(lengths)
+        fg = stream[0::2] != 0
+        return Runs(starts=(ends - lengths)[fg & (lengths > 0)], ends=ends[fg & (lengths > 0)])
+    else:
+        raise ValueError(f'unknown RLE layout {layout!r}')
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    pick = slice(first_foreground, None, 2)
+    starts, ends = starts[pick], ends[pick]
+    keep = ends > starts
+    return Runs(starts=starts[keep], ends=ends[keep])
+
+
+def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
+              out: np.ndarray | None = None) -> np.ndarray:
+    """Write foreground runs into a row-major H x W uint8 mask (255 = person).
+
+    Column-major runs are written as vertical slices straight into the row-major
+    array, so no dense transpose is needed; only the runs are visited.
+
+    Args:
+        runs: foreground intervals in visiting order.
+        height, width: image size in pixels.
+        order: ``column`` (MATLAB ``img(:)``) or ``row``.
+        out: optional (H, W) uint8 array to fill (e.g. a view into a message
+            buffer); it is cleared first.
+    """
+    if out is None:
+        out = np.zeros((height, width), dtype=np.uint8)
+    else:
+        out[...] = 0
+    starts = runs.starts.tolist()
+    ends = runs.ends.tolist()
+    if order == 'row':
+        flat = out.reshape(-1)
+        for start, end in zip(starts, ends):
+            flat[start:end] = FOREGROUND
+        return out
+    if order != 'column':
+        raise ValueError(f'unknown RLE pixel order {order!r}')
+    for start, end in zip(starts, ends):
+        first_col, first_row = divmod(start, height)
+        last_col, last_row = divmod(end - 1, height)
+        if first_col == last_col:
+            out[first_row:last_row + 1, first_col] = FOREGROUND
+        else:
+            out[first_row:, first_col] = FOREGROUND
+            if last_col > first_col + 1:
+                out[:, first_col + 1:last_col] = FOREGROUND
+            out[:last_row + 1, last_col] = FOREGROUND
+    return out
+
+
+def decode(stream: np.ndarray, layout: str, height: int, width: int,
+           order: str = 'column', out: np.ndarray | None = None) -> np.ndarray:
+    """Decode one frame's RLE stream into a row-major H x W uint8 mask."""
+    return fill_mask(foreground_runs(stream, layout), height, width, order, out)
+
+
+def encode(mask: np.ndarray, layout: str, order: str = 'column',
+           c_values: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """Encode a mask (nonzero = person) in a layout; the inverse of :func:`decode`.
+
+    Args:
+        mask: (H, W) array, row-major.
+        layout: ``A``, ``B`` or ``C``.
+        order: ``column`` or ``row`` pixel visiting order.
+        c_values: the (background, person) values written by layout C.
+
+    Returns:
+        (R,) int64 stream.
+    """
+    pixels = (np.asarray(mask) != 0)
+    flat = pixels.T.reshape(-1) if order == 'column' else pixels.reshape(-1)
+    flat = flat.astype(np.int8)
+    change = np.nonzero(np.diff(flat))[0] + 1
+    bounds = np.concatenate([[0], change, [flat.size]])
+    lengths = np.diff(bounds).astype(np.int64)
+    first = int(flat[0]) if flat.size else 0
+    if layout == 'A':
+        return np.concatenate([[0], lengths]) if first else lengths
+    if layout == 'B':
+        return np.concatenate([[first], lengths])
+    if layout == 'C':
+        values = (np.arange(lengths.size) + first) % 2
+        mapped = np.where(values == 1, c_values[1], c_values[0])
+        return np.stack([mapped, lengths], axis=1).reshape(-1).astype(np.int64)
+    raise ValueError(f'unknown RLE layout {layout!r}')

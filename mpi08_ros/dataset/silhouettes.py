@@ -1,0 +1,452 @@
+"""Silhouette files: ``MPI_<actor>_<seq>_<take>_<frameRate>_<view>.mat`` and ``.dat``.
+
+A file holds one camera view of a whole take: ``frameHeight``, ``frameWidth``,
+``nframes``, ``samplingRate`` and ``frameRLE``, a 1 x nframes cell array of
+run-length encoded masks (format description, section 1.4). MATLAB v5/v7 files
+are read with scipy.io, v7.3 (HDF5) files with h5py, and the ``.dat`` text twin
+(header values, then one line of runs per frame) with our text reader.
+
+Only the runs are kept in memory (a few bytes per run); masks are decoded one
+frame at a time, on request.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import rle
+from ._text import decode_text, parse_ints, read_source_bytes, token_lines
+from .errors import DatasetWarning, SilhouetteError
+
+#: Images larger than this many pixels are refused (MPI08's are 1004 x 1004).
+MAX_PIXELS = 1 << 26
+#: A .mat or .dat silhouette file larger than this is refused.
+MAX_FILE_BYTES = 1 << 30
+#: Compressed .mat variables may not inflate beyond this many bytes in total.
+MAX_INFLATED_BYTES = 1 << 29
+#: Variables of a silhouette file, with the spellings accepted in .dat headers.
+_FIELDS = ('frameHeight', 'frameWidth', 'nframes', 'samplingRate')
+_DAT_KEYS = {
+    'frameheight': 'frameHeight', 'height': 'frameHeight',
+    'framewidth': 'frameWidth', 'width': 'frameWidth',
+    'nframes': 'nframes', 'numframes': 'nframes', 'frames': 'nframes',
+    'samplingrate': 'samplingRate', 'framerate': 'samplingRate', 'fps': 'samplingRate',
+}
+_NAME_RE = re.compile(r'^MPI_([^_]+)_(.+)_([^_]+)_(\d+)_(\d+)\.(mat|dat)$', re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class SilhouetteName:
+    """The components of ``MPI_<actor>_<seq>_<take>_<frameRate>_<view>.<ext>``."""
+
+    actor: str
+    sequence: str
+    take: str
+    frame_rate: int
+    view: int
+    extension: str
+
+    @property
+    def take_id(self) -> str:
+        """``<actor>_<seq>_<take>``, the take selector."""
+        return f'{self.actor}_{self.sequence}_{self.take}'
+
+
+def parse_silhouette_name(filename: str) -> SilhouetteName | None:
+    """Split a silhouette file name into its components, or None if it is not one."""
+    match = _NAME_RE.match(filename)
+    if not match:
+        return None
+    actor, sequence, take, rate, view, ext = match.groups()
+    return SilhouetteName(actor, sequence, take, int(rate), int(view), ext.lower())
+
+
+@dataclass(frozen=True)
+class Silhouettes:
+    """One view's silhouettes: header values and every frame's runs.
+
+    Attributes:
+        path: the file read.
+        view: the view number from the file name (None if not an MPI name).
+        height, width: image size in pixels.
+        sampling_rate: frames per second as stored (``samplingRate``).
+        order: pixel visiting order of the runs, ``column`` or ``row``.
+        layouts: (N,) layout letter per frame (all equal unless detection fell
+            back to per-frame).
+        layout: the file's layout letter, or ``per-frame``.
+        values: all frames' runs concatenated, int32.
+        offsets: (N + 1,) int64 start of each frame's runs in ``values``.
+        warnings: problems that did not stop reading.
+    """
+
+    path: Path
+    view: int | None
+    height: int
+    width: int
+    sampling_rate: float
+    order: str
+    layout: str
+    layouts: tuple[str, ...]
+    values: np.ndarray
+    offsets: np.ndarray
+    warnings: tuple[DatasetWarning, ...] = field(default=())
+
+    @property
+    def num_frames(self) -> int:
+        """N, the number of frames."""
+        return int(self.offsets.shape[0] - 1)
+
+    def stream(self, frame: int) -> np.ndarray:
+        """The raw RLE stream of one frame (int32 view)."""
+        self._check(frame)
+        return self.values[self.offsets[frame]:self.offsets[frame + 1]]
+
+    def foreground_runs(self, frame: int) -> rle.Runs:
+        """Foreground intervals of one frame in visiting order."""
+        return rle.foreground_runs(self.stream(frame), self.layouts[frame])
+
+    def mask(self, frame: int, out: np.ndarray | None = None) -> np.ndarray:
+        """Decode one frame: (H, W) uint8 row-major, 255 = person.
+
+        Args:
+            frame: 0-based frame index.
+            out: optional (H, W) uint8 array to decode into.
+        """
+        return rle.fill_mask(self.foreground_runs(frame), self.height, self.width,
+                             self.order, out)
+
+    def _check(self, frame: int) -> None:
+        if not 0 <= frame < self.num_frames:
+            raise IndexError(f'{self.path}: frame {frame} out of range 0..{self.num_frames - 1}')
+
+
+# --- reading the variables --------------------------------------------------------------
+
+def _scalar(value, name: str, path: Path, positive_int: bool) -> float:
+    array = np.asarray(value)
+    if array.dtype == object or array.size != 1:
+        raise SilhouetteError(path, f'{name} must be a single number, got an array of shape '
+                              f'{array.shape}')
+    try:
+        number = float(array.reshape(-1)[0])
+    except (TypeError, ValueError):
+        raise SilhouetteError(path, f'{name} is not a number') from None
+    if not np.isfinite(number) or number <= 0:
+        raise SilhouetteError(path, f'{name} must be a positive number, got {number:g}')
+    if positive_int and number != int(number):
+        raise SilhouetteError(path, f'{name} must be an integer, got {number:g}')
+    return number
+
+
+def _as_stream(cell, frame: int, path: Path, limit: int) -> np.ndarray:
+    array = np.asarray(cell)
+    if array.dtype == object:
+        raise SilhouetteError(path, 'frameRLE cell holds a nested cell, expected a numeric '
+                              'vector', frame=frame)
+    if array.dtype.kind not in 'biuf':
+        raise SilhouetteError(path, f'frameRLE cell holds {array.dtype} data, expected numbers',
+                              frame=frame)
+    if array.size > limit:
+        raise SilhouetteError(path, f'frameRLE cell holds {array.size} values, more than an '
+                              f'image of this size can need ({limit})', frame=frame)
+    flat = array.reshape(-1)
+    if flat.dtype.kind == 'f':
+        if not np.all(np.isfinite(flat)):
+            raise SilhouetteError(path, 'run lengths are not finite', frame=frame)
+        if np.any(flat != np.round(flat)):
+            raise SilhouetteError(path, 'run lengths are not integers', frame=frame)
+    return flat.astype(np.int64)
+
+
+def _check_mat_v5(data: bytes, path: Path) -> None:
+    """Walk a v5/v7 file's top-level elements before scipy reads it.
+
+    Declared sizes must fit in the file, and compressed elements are inflated
+    here (without keeping the output) to bound what scipy will allocate.
+    """
+    if len(data) < 128:
+        raise SilhouetteError(path, 'not a MATLAB file (shorter than the 128-byte header)')
+    endian = {b'IM': '<', b'MI': '>'}.get(data[126:128])
+    if endian is None:
+        raise SilhouetteError(path, 'not a MATLAB v5 file (bad endian indicator)')
+    position = 128
+    inflated_total = 0
+    while position < len(data):
+        if len(data) - position < 8:
+            raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
+                                  f'{position}')
+        mdtype, nbytes = struct.unpack(endian + 'II', data[position:position + 8])
+        if mdtype >> 16:  # small data element: 4 bytes packed in the tag
+            position += 8
+            continue
+        start = position + 8
+        if nbytes > len(data) - start:
+            raise SilhouetteError(path, f'truncated .mat: element at byte {position} declares '
+                                  f'{nbytes} bytes, only {len(data) - start} follow')
+        if mdtype == 15:  # miCOMPRESSED
+            inflater = zlib.decompressobj()
+            pending = memoryview(data)[start:start + nbytes]
+            try:
+                while True:
+                    piece = inflater.decompress(pending, 1 << 20)
+                    inflated_total += len(piece)
+                    if inflated_total > MAX_INFLATED_BYTES:
+                        raise SilhouetteError(
+                            path, f'compressed variables inflate to more than '
+                            f'{MAX_INFLATED_BYTES} bytes (refused)')
+                    pending = inflater.unconsumed_tail
+                    if inflater.eof or (not pending and not piece):
+                        break
+            except zlib.error as exc:
+                raise SilhouetteError(path, f'corrupt compressed data at byte {position}: '
+                                      f'{exc}') from None
+            position = start + nbytes
+        else:
+            position = start + nbytes + (-nbytes % 8)
+
+
+def _read_mat_v5(data: bytes, path: Path) -> dict:
+    import io
+
+    import scipy.io
+
+    _check_mat_v5(data, path)
+    try:
+        contents = scipy.io.loadmat(io.BytesIO(data), variable_names=list(_FIELDS) + ['frameRLE'],
+                                    squeeze_me=False, struct_as_record=True,
+                                    verify_compressed_data_integrity=True)
+    except Exception as exc:  # scipy raises many types for corrupt input; translate all
+        raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
+                              f'{exc}') from None
+    return {key: value for key, value in contents.items() if not key.startswith('__')}
+
+
+def _read_mat_v73(path: Path) -> dict:
+    import h5py
+
+    try:
+        handle = h5py.File(path, 'r')
+    except OSError as exc:
+        raise SilhouetteError(path, f'not a readable MATLAB v7.3 (HDF5) file: {exc}') from None
+    with handle:
+        out: dict = {}
+        for name in list(_FIELDS) + ['frameRLE']:
+            link = handle.get(name, getlink=True)
+            if link is None:
+                continue
+            if not isinstance(link, h5py.HardLink):
+                raise SilhouetteError(path, f'{name} is a link ({type(link).__name__}); links '
+                                      f'are not followed')
+            node = handle[name]
+            if not isinstance(node, h5py.Dataset):
+                raise SilhouetteError(path, f'{name} is not a dataset')
+            _check_dataset(node, name, path)
+            if name != 'frameRLE':
+                if node.size > 16:
+                    raise SilhouetteError(path, f'{name} must be a single number')
+                out[name] = node[()]
+                continue
+            if node.dtype != h5py.ref_dtype:
+                raise SilhouetteError(path, 'frameRLE must be a cell array (object references)')
+            if node.size > MAX_PIXELS:
+                raise SilhouetteError(path, f'frameRLE has {node.size} cells (refused)')
+            refs = node[()].reshape(-1)
+            cells = np.empty(refs.shape[0], dtype=object)
+            total = 0
+            for frame, ref in enumerate(refs):
+                if not ref:
+                    raise SilhouetteError(path, 'frameRLE cell holds a null reference',
+                                          frame=frame)
+                try:
+                    target = handle[ref]
+                except (KeyError, ValueError, OSError, RuntimeError) as exc:
+                    raise SilhouetteError(path, f'frameRLE cell holds a dangling reference '
+                                          f'({exc})', frame=frame) from None
+                if not isinstance(target, h5py.Dataset):
+                    raise SilhouetteError(path, 'frameRLE cell does not reference a dataset',
+                                          frame=frame)
+                _check_dataset(target, f'frameRLE cell {frame}', path)
+                total += target.size * max(target.dtype.itemsize, 1)
+                if total > MAX_INFLATED_BYTES:
+                    raise SilhouetteError(path, f'frameRLE cells hold more than '
+                                          f'{MAX_INFLATED_BYTES} bytes (refused)')
+                if target.attrs.get('MATLAB_empty', 0):
+                    cells[frame] = np.zeros(0)
+                else:
+                    cells[frame] = target[()]
+            out[name] = cells.reshape(1, -1)
+        return out
+
+
+def _check_dataset(node, name: str, path: Path) -> None:
+    if node.external:
+        raise SilhouetteError(path, f'{name} stores its data in an external file (refused)')
+    if getattr(node, 'is_virtual', False):
+        raise SilhouetteError(path, f'{name} is a virtual dataset mapping other files (refused)')
+
+
+def _cells_to_streams(raw: dict, path: Path, height: int, width: int) -> list[np.ndarray]:
+    cells = raw['frameRLE']
+    array = np.asarray(cells)
+    if array.dtype != object:
+        raise SilhouetteError(path, f'frameRLE must be a cell array, got {array.dtype} data of '
+                              f'shape {array.shape}')
+    if array.ndim > 2 or (array.ndim == 2 and min(array.shape) > 1):
+        raise SilhouetteError(path, f'frameRLE must be a 1 x nframes cell array, got shape '
+                              f'{array.shape}')
+    limit = 2 * height * width + 2
+    return [_as_stream(cell, frame, path, limit) for frame, cell in enumerate(array.reshape(-1))]
+
+
+def _read_dat(data: bytes, path: Path) -> tuple[dict, list[tuple[int, np.ndarray]]]:
+    lines = token_lines(decode_text(data, path, SilhouetteError))
+    if not lines:
+        raise SilhouetteError(path, 'file is empty')
+    header: dict = {}
+    first_frame = 0
+    for index, (number, tokens) in enumerate(lines):
+        if not re.match(r'[A-Za-z_]', tokens[0]):
+            first_frame = index
+            break
+        key_parts: list[str] = []
+        for token in tokens:
+            bare = token.strip(':=')
+            if not bare:
+                continue
+            if re.match(r'[A-Za-z_]', bare):
+                key_parts.append(bare)
+                continue
+            key = re.sub(r'[^a-z0-9]', '', ''.join(key_parts).lower())
+            if key not in _DAT_KEYS:
+                raise SilhouetteError(path, f'unknown header key {" ".join(key_parts)!r} '
+                                      f'(expected frameHeight, frameWidth, nframes, '
+                                      f'samplingRate)', line=number)
+            try:
+                header[_DAT_KEYS[key]] = float(bare)
+            except ValueError:
+                raise SilhouetteError(path, f'header value {bare!r} is not a number',
+                                      line=number) from None
+            key_parts = []
+        if key_parts:
+            raise SilhouetteError(path, f'header key {" ".join(key_parts)!r} has no value',
+                                  line=number)
+    else:
+        first_frame = len(lines)
+    frames = []
+    for number, tokens in lines[first_frame:]:
+        frames.append((number, parse_ints(tokens, path, number, SilhouetteError, 'run lengths')))
+    return header, frames
+
+
+def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'column',
+                     view: int | None = None) -> Silhouettes:
+    """Read a silhouette ``.mat`` (v5/v7/v7.3) or ``.dat`` file and detect its layout.
+
+    Args:
+        path: the file.
+        layout: ``auto`` (detect once per file from all frames), or ``A``/``B``/``C``.
+        order: ``column`` (MATLAB ``img(:)``, default) or ``row``.
+        view: view number; taken from the MPI file name when omitted.
+
+    Raises:
+        SilhouetteError: naming the file and, where it applies, the frame (0-based)
+            or line.
+    """
+    path = Path(path)
+    if layout not in ('auto',) + rle.LAYOUTS:
+        raise ValueError(f'rle layout must be auto, A, B or C, not {layout!r}')
+    if order not in rle.ORDERS:
+        raise ValueError(f'rle order must be column or row, not {order!r}')
+    if view is None:
+        name = parse_silhouette_name(path.name)
+        view = name.view if name else None
+    data = read_source_bytes(path, SilhouetteError, MAX_FILE_BYTES)
+    line_of: list[int] | None = None
+    if path.suffix.lower() == '.dat':
+        raw, frame_lines = _read_dat(data, path)
+        line_of = [number for number, _ in frame_lines]
+    elif data[:8] == b'\x89HDF\r\n\x1a\n' or data[512:520] == b'\x89HDF\r\n\x1a\n':
+        raw = _read_mat_v73(path)
+    elif len(data) >= 128 and data[124:126] in (b'\x00\x01', b'\x01\x00'):
+        raw = _read_mat_v5(data, path)
+    elif len(data) >= 128 and data[124:126] in (b'\x00\x02', b'\x02\x00'):
+        raw = _read_mat_v73(path)
+    else:
+        raise SilhouetteError(path, 'not a MATLAB v5/v7/v7.3 .mat file (unrecognised header)')
+    del data
+
+    missing = [name for name in _FIELDS + (() if line_of is not None else ('frameRLE',))
+               if name not in raw]
+    if missing:
+        found = sorted(raw)
+        raise SilhouetteError(path, f'missing {", ".join(missing)} (found: '
+                              f'{", ".join(found) or "nothing"})')
+    height = int(_scalar(raw['frameHeight'], 'frameHeight', path, True))
+    width = int(_scalar(raw['frameWidth'], 'frameWidth', path, True))
+    declared = int(_scalar(raw['nframes'], 'nframes', path, True))
+    rate = _scalar(raw['samplingRate'], 'samplingRate', path, False)
+    if height * width > MAX_PIXELS:
+        raise SilhouetteError(path, f'frameHeight x frameWidth = {height}x{width} exceeds the '
+                              f'{MAX_PIXELS} pixel limit')
+
+    if line_of is None:
+        streams = _cells_to_streams(raw, path, height, width)
+        count_what = 'frameRLE has'
+        count_unit = 'cells'
+    else:
+        streams = [stream for _, stream in frame_lines]
+        count_what = 'the file has'
+        count_unit = 'frame lines'
+    if len(streams) != declared:
+        raise SilhouetteError(path, f'nframes is {declared} but {count_what} {len(streams)} '
+                              f'{count_unit}')
+    return _detect(path, view, height, width, rate, order, layout, streams, line_of)
+
+
+def _detect(path: Path, view: int | None, height: int, width: int, rate: float, order: str,
+            forced: str, streams: list[np.ndarray], line_of: list[int] | None) -> Silhouettes:
+    total = height * width
+    warnings: list[DatasetWarning] = []
+    fits = []
+    for frame, stream in enumerate(streams):
+        line = line_of[frame] if line_of else None
+        candidates = rle.fitting_layouts(stream, total)
+        if forced != 'auto':
+            if forced not in candidates:
+                raise SilhouetteError(path, f'runs do not fit RLE layout {forced}: '
+                                      f'{rle.describe_sums(stream, total, height, width)}',
+                                      line=line, frame=frame)
+            candidates = [forced]
+        if not candidates:
+            raise SilhouetteError(path, 'no RLE layout fits: '
+                                  f'{rle.describe_sums(stream, total, height, width)}',
+                                  line=line, frame=frame)
+        fits.append(set(candidates))
+    common = set.intersection(*fits) if fits else {'A'}
+    if common:
+        layout = rle.choose_layout(common)
+        layouts = (layout,) * len(streams)
+    else:
+        layouts = tuple(rle.choose_layout(candidates) for candidates in fits)
+        counts = {name: layouts.count(name) for name in rle.LAYOUTS if name in layouts}
+        layout = 'per-frame'
+        warnings.append(DatasetWarning(
+            path, 'frames fit no single RLE layout; detected per frame (' +
+            ', '.join(f'{name}: {count} frames' for name, count in counts.items()) + ')'))
+    lengths = np.array([stream.shape[0] for stream in streams], dtype=np.int64)
+    offsets = np.zeros(len(streams) + 1, dtype=np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    values = (np.concatenate(streams).astype(np.int32) if streams
+              else np.zeros(0, dtype=np.int32))
+    return Silhouettes(path=path, view=view, height=height, width=width, sampling_rate=rate,
+                       order=order, layout=layout, layouts=layouts, values=values,
+                       offsets=offsets, warnings=tuple(warnings))
+
+
+__all__ = ['Silhouettes', 'SilhouetteName', 'parse_silhouette_name', 'read_silhouettes']

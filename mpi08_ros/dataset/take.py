@@ -1,0 +1,235 @@
+"""A take: the mesh, the cameras, one IMU stream and the silhouettes, tied together."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .cameras import Camera, read_camera
+from .discovery import TakeFiles, scan, select_take
+from .errors import DatasetError, DatasetWarning, DiscoveryError
+from .mesh import Mesh, read_mesh
+from .sensors import VARIANTS, SensorStream, read_sensor_stream
+from .silhouettes import Silhouettes, read_silhouettes
+from .world import LengthUnit, WorldConvention, decide_length_unit
+
+#: The frame rate of the MPI08 recordings, used if a file states none.
+DEFAULT_FPS = 40.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame's data.
+
+    Attributes:
+        index: 0-based frame index in the take.
+        time: seconds since the take's first frame, ``index / fps``.
+        orientations: (S, 4) float64 (w, x, y, z) sensor orientations in the
+            dataset world (y-up), as read (renormalised where needed).
+        masks: view -> (H, W) uint8 silhouette, 255 = person.
+    """
+
+    index: int
+    time: float
+    orientations: np.ndarray
+    masks: dict[int, np.ndarray]
+
+
+@dataclass(frozen=True)
+class SourceFile:
+    """Provenance of one file the take was read from."""
+
+    role: str
+    path: Path
+    size: int
+    sha256: str
+
+
+@dataclass(frozen=True)
+class Take:
+    """An MPI08 take, read and checked.
+
+    Geometry (mesh, joints, camera centres) is kept in the file's length unit and
+    the dataset's y-up world; :attr:`world` converts it to ROS metres and axes.
+
+    Attributes:
+        files: which files were used.
+        mesh: the actor's mesh and skeleton.
+        cameras: view -> camera calibration.
+        silhouettes: view -> silhouette sequence.
+        sensors: the IMU stream of the chosen orientation variant.
+        orientation_variant: ``calibrated``, ``global`` or ``aligned``.
+        views: the usable views, sorted.
+        fps: frames per second.
+        num_frames: frames in the take (the shortest stream).
+        length_unit: the length unit decision.
+        world: dataset world to ROS world conversion (metres, up axis).
+        warnings: everything suspicious found while reading.
+    """
+
+    files: TakeFiles
+    mesh: Mesh
+    cameras: dict[int, Camera]
+    silhouettes: dict[int, Silhouettes]
+    sensors: SensorStream
+    orientation_variant: str
+    views: tuple[int, ...]
+    fps: float
+    num_frames: int
+    length_unit: LengthUnit
+    world: WorldConvention
+    warnings: tuple[DatasetWarning, ...]
+
+    @property
+    def take_id(self) -> str:
+        """``<actor>_<seq>_<take>``."""
+        return self.files.take_id
+
+    def image_size(self, view: int | None = None) -> tuple[int, int]:
+        """(width, height) in pixels of one view (default: the first)."""
+        silhouettes = self.silhouettes[self.views[0] if view is None else view]
+        return silhouettes.width, silhouettes.height
+
+    def orientations(self, frame: int) -> np.ndarray:
+        """(S, 4) (w, x, y, z) sensor orientations of one frame, dataset world."""
+        self._check(frame)
+        return self.sensors.quaternions[frame]
+
+    def mask(self, view: int, frame: int, out: np.ndarray | None = None) -> np.ndarray:
+        """(H, W) uint8 silhouette of one view and frame (255 = person)."""
+        self._check(frame)
+        return self.silhouettes[view].mask(frame, out)
+
+    def frames(self, start: int = 0, end: int | None = None) -> Iterator[Frame]:
+        """Frames ``start..end`` (inclusive; None = last), decoded one at a time."""
+        last = self.num_frames - 1 if end is None else end
+        self._check(start)
+        self._check(last)
+        for index in range(start, last + 1):
+            yield Frame(index=index, time=index / self.fps, orientations=self.orientations(index),
+                        masks={view: self.mask(view, index) for view in self.views})
+
+    def source_files(self) -> list[SourceFile]:
+        """Every file read for this take, with size and sha256 (for provenance)."""
+        entries = [('mesh', self.files.mesh)]
+        entries += [(f'sensors_{self.orientation_variant}',
+                     self.files.sensors[self.orientation_variant])]
+        entries += [(f'projection_{view:02d}', self.files.projections[view]) for view in self.views]
+        entries += [(f'silhouettes_{view:02d}', self.files.silhouettes[view]) for view in self.views]
+        out = []
+        for role, path in entries:
+            digest = hashlib.sha256()
+            with open(path, 'rb') as stream:
+                for block in iter(lambda: stream.read(1 << 20), b''):
+                    digest.update(block)
+            out.append(SourceFile(role, path, os.path.getsize(path), digest.hexdigest()))
+        return out
+
+    def _check(self, frame: int) -> None:
+        if not 0 <= frame < self.num_frames:
+            raise IndexError(f'frame {frame} out of range 0..{self.num_frames - 1}')
+
+
+def open_take(
+    path: Path | str,
+    *,
+    take: str | None = None,
+    orientations: str = 'calibrated',
+    views: list[int] | tuple[int, ...] | None = None,
+    rle_order: str = 'column',
+    rle_layout: str = 'auto',
+    length_unit: str = 'auto',
+    up_axis: str = 'y',
+    fps: float | None = None,
+    mesh_file: Path | str | None = None,
+    sensor_file: Path | str | None = None,
+    projection_dir: Path | str | None = None,
+    silhouette_files: list[Path | str] | None = None,
+) -> Take:
+    """Find, read and check a take under ``path`` (a take folder or the database root).
+
+    Args:
+        path: directory to search recursively.
+        take: ``<actor>_<seq>_<take>`` selector, needed when several takes exist.
+        orientations: ``calibrated`` (SensorOrisTaSa, default), ``global``
+            (SensorOrisTaSaOnlyGlobal) or ``aligned`` (SensorOrisTa).
+        views: views to use (default: every view with silhouettes and calibration).
+        rle_order: ``column`` (MATLAB ``img(:)``) or ``row``.
+        rle_layout: ``auto``, ``A``, ``B`` or ``C`` (see :mod:`.rle`).
+        length_unit: ``auto``, ``m``, ``cm`` or ``mm``.
+        up_axis: ``y`` (as stored) or ``z`` (REP-103).
+        fps: frame rate override (default: the files' ``samplingRate``).
+        mesh_file, sensor_file, projection_dir, silhouette_files: overrides.
+
+    Raises:
+        DatasetError: a subclass naming the file and line or frame.
+        ValueError: an option outside its allowed values.
+    """
+    if orientations not in VARIANTS:
+        raise ValueError(f'orientations must be one of {", ".join(VARIANTS)}, not '
+                         f'{orientations!r}')
+    if fps is not None and not fps > 0:
+        raise ValueError(f'fps must be > 0, not {fps!r}')
+    WorldConvention(1.0, up_axis)  # validates up_axis before any file is read
+    root = Path(path)
+    files = select_take(scan(root), take, orientations=orientations, mesh_file=mesh_file,
+                        sensor_file=sensor_file, projection_dir=projection_dir,
+                        silhouette_files=silhouette_files)
+    warnings = list(files.warnings)
+
+    usable = sorted(files.silhouettes)
+    if views:
+        unknown = sorted(set(views) - set(usable))
+        if unknown:
+            raise DiscoveryError(root, f'views {unknown} are not usable views of take '
+                                 f'{files.take_id} (usable: {usable})')
+        usable = sorted(set(views))
+
+    mesh = read_mesh(files.mesh)
+    warnings += mesh.warnings
+    sensors = read_sensor_stream(files.sensors[orientations])
+    warnings += sensors.warnings
+    cameras = {}
+    silhouettes = {}
+    for view in usable:
+        cameras[view] = read_camera(files.projections[view], view=view)
+        warnings += cameras[view].warnings
+        silhouettes[view] = read_silhouettes(files.silhouettes[view], layout=rle_layout,
+                                             order=rle_order, view=view)
+        warnings += silhouettes[view].warnings
+
+    counts = {f'view {view}': silhouettes[view].num_frames for view in usable}
+    counts[sensors.path.name] = sensors.num_frames
+    num_frames = min(counts.values())
+    if len(set(counts.values())) > 1:
+        listed = ', '.join(f'{name}: {count}' for name, count in counts.items())
+        warnings.append(DatasetWarning(root, f'streams differ in length ({listed}); using the '
+                                       f'shortest, {num_frames} frames'))
+    if num_frames == 0:
+        raise DatasetError(sensors.path, 'the take has no frames')
+
+    rates = {view: silhouettes[view].sampling_rate for view in usable}
+    if fps is None:
+        fps = rates[usable[0]] or DEFAULT_FPS
+        if len(set(rates.values())) > 1:
+            warnings.append(DatasetWarning(root, f'views disagree on samplingRate {rates}; '
+                                           f'using {fps:g} fps'))
+    sizes = {view: (silhouettes[view].width, silhouettes[view].height) for view in usable}
+    if len(set(sizes.values())) > 1:
+        warnings.append(DatasetWarning(root, f'views have different image sizes {sizes}'))
+
+    unit = decide_length_unit(mesh.bounding_box_extent(), length_unit)
+    if unit.guessed:
+        warnings.append(DatasetWarning(files.mesh, f'length unit: {unit.reason}'))
+    return Take(
+        files=files, mesh=mesh, cameras=cameras, silhouettes=silhouettes, sensors=sensors,
+        orientation_variant=orientations, views=tuple(usable), fps=float(fps),
+        num_frames=num_frames, length_unit=unit, world=WorldConvention(unit.scale, up_axis),
+        warnings=tuple(warnings),
+    )
+

@@ -1,0 +1,205 @@
+"""A small deterministic CDR encoder for ROS 2 message instances.
+
+``rclpy.serialization.serialize_message`` leaves CDR alignment padding
+uninitialised, so the same message can serialise to different bytes in two
+processes. This encoder writes exactly the same layout (XCDR1, little endian,
+as Fast DDS does) with zeroed padding, driven by the generated classes' own
+type introspection (``SLOT_TYPES``), so any message type is covered. The tests
+prove it against ``deserialize_message`` and, where a message has no padding,
+byte for byte against ``serialize_message``.
+"""
+
+from __future__ import annotations
+
+import array
+import struct
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import numpy as np
+from rosidl_parser import definition as idl
+
+#: CDR little-endian encapsulation header (representation id 0x0001, options 0).
+ENCAPSULATION = b'\x00\x01\x00\x00'
+_HEADER = len(ENCAPSULATION)
+
+_PRIMITIVES: dict[str, tuple[str, int]] = {
+    'boolean': ('?', 1), 'octet': ('B', 1), 'char': ('B', 1), 'uint8': ('B', 1),
+    'int8': ('b', 1), 'int16': ('h', 2), 'uint16': ('H', 2), 'int32': ('i', 4),
+    'uint32': ('I', 4), 'int64': ('q', 8), 'uint64': ('Q', 8), 'float': ('f', 4),
+    'double': ('d', 8),
+}
+_NUMPY = {'f': '<f4', 'd': '<f8', 'i': '<i4', 'I': '<u4', 'q': '<i8', 'Q': '<u8',
+          'h': '<i2', 'H': '<u2', 'b': 'i1', 'B': 'u1', '?': '?'}
+#: array.array type codes with the same layout as a CDR primitive (this host is
+#: little endian, as CDR-LE is; elsewhere the numpy path converts).
+_ARRAY_CODES = {'B': 'B', 'b': 'b', 'f': 'f', 'd': 'd', 'h': 'h', 'H': 'H', 'i': 'i',
+                'I': 'I', 'q': 'q', 'Q': 'Q'} if sys.byteorder == 'little' else {}
+
+
+class CdrWriter:
+    """Append-only CDR buffer; alignment is relative to the end of the header."""
+
+    __slots__ = ('buffer',)
+
+    def __init__(self) -> None:
+        self.buffer = bytearray(ENCAPSULATION)
+
+    def align(self, size: int) -> None:
+        """Zero-pad to a multiple of ``size`` bytes from the start of the payload."""
+        pad = -(len(self.buffer) - _HEADER) % size
+        if pad:
+            self.buffer += bytes(pad)
+
+    def primitive(self, fmt: str, size: int, value) -> None:
+        """One aligned primitive."""
+        self.align(size)
+        self.buffer += struct.pack('<' + fmt, value)
+
+    def primitives(self, fmt: str, size: int, values) -> None:
+        """Consecutive primitives of one type (an array's elements)."""
+        if size > 1:
+            self.align(size)
+        if isinstance(values, (bytes, bytearray, memoryview)) and fmt in 'Bb':
+            self.buffer += values
+        elif isinstance(values, array.array) and values.typecode == _ARRAY_CODES.get(fmt):
+            self.buffer += values  # native little-endian buffer, no per-element work
+        else:
+            self.buffer += np.asarray(values, dtype=_NUMPY[fmt]).tobytes()
+
+    def string(self, value: str) -> None:
+        """A CDR string: uint32 length including the NUL, the UTF-8 bytes, NUL."""
+        data = value.encode('utf-8')
+        self.align(4)
+        self.buffer += struct.pack('<I', len(data) + 1) + data + b'\x00'
+
+
+Encoder = Callable[[CdrWriter, Any], None]
+_PLANS: dict[type, list[tuple[str, Encoder, int]]] = {}
+
+
+def _message_class(slot_type: idl.NamespacedType) -> type:
+    import importlib
+
+    module = importlib.import_module('.'.join(slot_type.namespaces))
+    return getattr(module, slot_type.name)
+
+
+def _first_alignment(slot_type) -> int:
+    """The alignment of a type's first primitive (where its data starts)."""
+    if isinstance(slot_type, idl.BasicType):
+        return _PRIMITIVES[slot_type.typename][1]
+    if isinstance(slot_type, idl.Array):
+        return _first_alignment(slot_type.value_type)
+    if isinstance(slot_type, idl.NamespacedType):
+        plan = _plan(_message_class(slot_type))
+        return plan[0][2] if plan else 1
+    return 4  # strings and sequences start with a uint32
+
+
+def _flat(cls: type) -> tuple[str, int, tuple[str, ...]] | None:
+    """(fmt, size, fields) if a type is only same-size primitives (Point, ColorRGBA)."""
+    fields = tuple(cls.get_fields_and_field_types())
+    types = cls.SLOT_TYPES
+    if not types or not all(isinstance(t, idl.BasicType) for t in types):
+        return None
+    formats = {_PRIMITIVES[t.typename] for t in types}
+    if len(formats) != 1:
+        return None
+    fmt, size = formats.pop()
+    return fmt, size, fields
+
+
+def _encoder(slot_type) -> Encoder:
+    if isinstance(slot_type, idl.BasicType):
+        fmt, size = _PRIMITIVES[slot_type.typename]
+        if slot_type.typename == 'char':
+            return lambda w, v: w.primitive(fmt, size, ord(v) if isinstance(v, str) else v)
+        return lambda w, v: w.primitive(fmt, size, v)
+    if isinstance(slot_type, idl.AbstractString):
+        if isinstance(slot_type, idl.AbstractWString):
+            raise NotImplementedError('wstring fields are not supported')
+        return lambda w, v: w.string(v)
+    if isinstance(slot_type, idl.NamespacedType):
+        cls = _message_class(slot_type)
+        return lambda w, v: _encode_into(w, v, _plan(cls))
+    if isinstance(slot_type, (idl.Array, idl.AbstractSequence)):
+        bounded = isinstance(slot_type, idl.Array)
+        element = slot_type.value_type
+        if isinstance(element, idl.BasicType):
+            fmt, size = _PRIMITIVES[element.typename]
+
+            def encode_primitives(w: CdrWriter, values) -> None:
+                if not bounded:
+                    w.primitive('I', 4, len(values))
+                if len(values):
+                    w.primitives(fmt, size, values)
+            return encode_primitives
+        if isinstance(element, idl.NamespacedType):
+            cls = _message_class(element)
+            flat = _flat(cls)
+            if flat is not None:
+                fmt, size, fields = flat
+
+                def encode_flat(w: CdrWriter, values) -> None:
+                    if not bounded:
+                        w.primitive('I', 4, len(values))
+                    if len(values):
+                        w.align(size)
+                        w.buffer += struct.pack(f'<{len(values) * len(fields)}{fmt}',
+                                                *(getattr(v, f) for v in values for f in fields))
+                return encode_flat
+        encode_element = _encoder(element)
+
+        def encode_each(w: CdrWriter, values) -> None:
+            if not bounded:
+                w.primitive('I', 4, len(values))
+            for value in values:
+                encode_element(w, value)
+        return encode_each
+    raise NotImplementedError(f'unsupported field type {slot_type!r}')
+
+
+def _plan(cls: type) -> list[tuple[str, Encoder, int]]:
+    plan = _PLANS.get(cls)
+    if plan is None:
+        plan = [(name, _encoder(slot_type), 0) for name, slot_type in
+                zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES)]
+        _PLANS[cls] = plan  # provisional, for recursive types
+        plan = [(name, encoder, _first_alignment(slot_type)) for (name, encoder, _), slot_type in
+                zip(plan, cls.SLOT_TYPES)]
+        _PLANS[cls] = plan
+    return plan
+
+
+def _encode_into(writer: CdrWriter, msg, plan, marks: Iterable[str] = (),
+                 offsets: dict[str, int] | None = None) -> None:
+    for name, encode, alignment in plan:
+        if offsets is not None and name in marks:
+            writer.align(alignment)
+            offsets[name] = len(writer.buffer)
+        encode(writer, getattr(msg, name))
+
+
+def serialize(msg) -> bytes:
+    """CDR bytes of a ROS 2 message instance, padding zeroed (deterministic)."""
+    writer = CdrWriter()
+    _encode_into(writer, msg, _plan(type(msg)))
+    return bytes(writer.buffer)
+
+
+def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:
+    """CDR bytes plus the byte offset (from the start, header included) at which
+    each named top-level field's data begins (after its alignment)."""
+    writer = CdrWriter()
+    offsets: dict[str, int] = {}
+    marks = tuple(marks)
+    _encode_into(writer, msg, _plan(type(msg)), marks, offsets)
+    return bytes(writer.buffer), offsets
+
+
+#: Header.stamp is the first field of every stamped message: int32 sec at byte 4,
+#: uint32 nanosec at byte 8 (after the 4-byte encapsulation header).
+STAMP_OFFSET = _HEADER
+STAMP = struct.Struct('<iI')

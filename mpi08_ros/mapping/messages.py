@@ -1,0 +1,149 @@
+"""Pure functions from dataset objects to ROS 2 messages; the stamp is passed in.
+
+Conventions, loud where they change:
+
+* IMU quaternions are stored (w, x, y, z); ROS wants (x, y, z, w).
+* CameraInfo ``p`` is ``[K | 0]``: P in the camera's own optical frame, as ROS
+  defines it for a monocular camera; the extrinsics go to the pose / tf.
+* Geometry is in metres in the world frame chosen by :class:`WorldConvention`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
+from sensor_msgs.msg import CameraInfo, Image, Imu
+from std_msgs.msg import ColorRGBA, Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..dataset import Camera, Mesh, WorldConvention
+
+MESH_COLOR = (0.85, 0.65, 0.5, 1.0)
+BONE_COLOR = (0.1, 0.4, 0.9, 1.0)
+JOINT_COLOR = (0.95, 0.2, 0.2, 1.0)
+#: Line width of skeleton bones and diameter of joint spheres, metres.
+BONE_WIDTH_M = 0.015
+JOINT_DIAMETER_M = 0.04
+
+
+def _header(stamp: Time, frame_id: str) -> Header:
+    return Header(stamp=stamp, frame_id=frame_id)
+
+
+def ros_quaternion(q_wxyz) -> Quaternion:
+    """geometry_msgs/Quaternion from a (w, x, y, z) array: reordered to x, y, z, w."""
+    w, x, y, z = (float(c) for c in q_wxyz)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def matrix_to_quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix to a (w, x, y, z) unit quaternion with w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(rotation, dtype=np.float64)).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+def imu_message(q_wxyz, stamp: Time, frame_id: str) -> Imu:
+    """sensor_msgs/Imu carrying an orientation only.
+
+    Angular velocity and linear acceleration are not provided: element 0 of
+    their covariances is -1 (sensor_msgs/Imu convention). The orientation
+    covariance is all zeros ("unknown").
+    """
+    msg = Imu(header=_header(stamp, frame_id), orientation=ros_quaternion(q_wxyz))
+    msg.angular_velocity_covariance[0] = -1.0
+    msg.linear_acceleration_covariance[0] = -1.0
+    return msg
+
+
+def camera_info_message(camera: Camera, width: int, height: int, stamp: Time,
+                        frame_id: str) -> CameraInfo:
+    """sensor_msgs/CameraInfo: k = K, p = [K | 0], r = I, d = 5 zeros (plumb_bob)."""
+    msg = CameraInfo(header=_header(stamp, frame_id), width=int(width), height=int(height),
+                     distortion_model='plumb_bob')
+    msg.d = [0.0] * 5
+    msg.k = camera.K.reshape(-1).tolist()
+    msg.r = np.eye(3).reshape(-1).tolist()
+    msg.p = np.hstack([camera.K, np.zeros((3, 1))]).reshape(-1).tolist()
+    return msg
+
+
+def silhouette_message(mask: np.ndarray, stamp: Time, frame_id: str) -> Image:
+    """sensor_msgs/Image mono8 from an (H, W) uint8 mask (255 = person)."""
+    mask = np.ascontiguousarray(mask, dtype=np.uint8)
+    height, width = mask.shape
+    return Image(header=_header(stamp, frame_id), height=height, width=width,
+                 encoding='mono8', is_bigendian=0, step=width, data=mask.tobytes())
+
+
+def camera_pose(camera: Camera, world: WorldConvention) -> tuple[np.ndarray, np.ndarray]:
+    """(position (3,) metres, orientation (w, x, y, z)) of the optical frame in the world."""
+    position = world.points(camera.centre)
+    rotation = world.orientation_matrix(camera.rotation_camera_to_world)
+    return position, matrix_to_quaternion_wxyz(rotation)
+
+
+def _pose(position, q_wxyz) -> Pose:
+    x, y, z = (float(c) for c in position)
+    return Pose(position=Point(x=x, y=y, z=z), orientation=ros_quaternion(q_wxyz))
+
+
+def camera_pose_message(camera: Camera, world: WorldConvention, stamp: Time,
+                        world_frame: str) -> PoseStamped:
+    """geometry_msgs/PoseStamped: the camera's optical frame in the world, metres."""
+    return PoseStamped(header=_header(stamp, world_frame), pose=_pose(*camera_pose(camera, world)))
+
+
+def camera_transform_message(camera: Camera, world: WorldConvention, stamp: Time,
+                             world_frame: str, camera_frame: str) -> TransformStamped:
+    """geometry_msgs/TransformStamped world -> cam<NN> (for /tf_static)."""
+    position, q_wxyz = camera_pose(camera, world)
+    msg = TransformStamped(header=_header(stamp, world_frame), child_frame_id=camera_frame)
+    x, y, z = (float(c) for c in position)
+    msg.transform.translation = Vector3(x=x, y=y, z=z)
+    msg.transform.rotation = ros_quaternion(q_wxyz)
+    return msg
+
+
+def _color(rgba) -> ColorRGBA:
+    r, g, b, a = rgba
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def _points(array: np.ndarray) -> list[Point]:
+    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(array, dtype=np.float64).tolist()]
+
+
+def mesh_marker(mesh: Mesh, world: WorldConvention, stamp: Time, world_frame: str) -> Marker:
+    """visualization_msgs/Marker TRIANGLE_LIST: three points per face, file order, metres."""
+    corners = world.points(mesh.vertices)[mesh.faces.reshape(-1)]
+    msg = Marker(header=_header(stamp, world_frame), ns='mpi08_mesh', id=0,
+                 type=Marker.TRIANGLE_LIST, action=Marker.ADD, color=_color(MESH_COLOR))
+    msg.pose.orientation.w = 1.0
+    msg.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    msg.points = _points(corners)
+    return msg
+
+
+def skeleton_markers(mesh: Mesh, world: WorldConvention, stamp: Time,
+                     world_frame: str) -> MarkerArray:
+    """visualization_msgs/MarkerArray: a LINE_LIST of parent-child bones (id 0) and
+    a SPHERE_LIST of joints (id 1), metres. Bones to the unlisted root are not
+    drawn: the root's position is not in the file."""
+    joints = world.points(mesh.joint_positions)
+    bones = Marker(header=_header(stamp, world_frame), ns='mpi08_skeleton', id=0,
+                   type=Marker.LINE_LIST, action=Marker.ADD, color=_color(BONE_COLOR))
+    bones.pose.orientation.w = 1.0
+    bones.scale = Vector3(x=BONE_WIDTH_M, y=0.0, z=0.0)
+    pairs = mesh.bones()
+    bones.points = _points(joints[[k for pair in pairs for k in pair]] if pairs
+                           else np.zeros((0, 3)))
+    spheres = Marker(header=_header(stamp, world_frame), ns='mpi08_skeleton', id=1,
+                     type=Marker.SPHERE_LIST, action=Marker.ADD, color=_color(JOINT_COLOR))
+    spheres.pose.orientation.w = 1.0
+    spheres.scale = Vector3(x=JOINT_DIAMETER_M, y=JOINT_DIAMETER_M, z=JOINT_DIAMETER_M)
+    spheres.points = _points(joints)
+    return MarkerArray(markers=[bones, spheres])

@@ -1,0 +1,30 @@
+from setuptools import find_packages, setup
+
+package_name = 'mpi08_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    python_requires='>=3.11',
+    zip_safe=True,
+    maintainer='mpi08_ros maintainers',
+    maintainer_email='maintainers@mpi08-ros.org',
+    description='The MPI08 human-motion database as live ROS 2 topics and MCAP recordings.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'playback = mpi08_ros.cli.playback:main',
+            'convert = mpi08_ros.cli.convert:main',
+            'info = mpi08_ros.cli.info:main',
+            'make_demo_take = mpi08_ros.cli.make_demo_take:main',
+        ],
+    },
+)

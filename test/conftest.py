@@ -1,0 +1,65 @@
+"""Shared fixtures: generated takes (no downloads), built once per session."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
+
+
+@pytest.fixture(scope='session')
+def demo_dir(tmp_path_factory) -> Path:
+    """The built-in demo take (4 views of 1004x1004, 80 frames)."""
+    return write_demo_take(tmp_path_factory.mktemp('demo'), DemoOptions())
+
+
+@pytest.fixture(scope='session')
+def small_dir(tmp_path_factory) -> Path:
+    """A quick take: 4 views of 160x120, 24 frames."""
+    return write_demo_take(tmp_path_factory.mktemp('small'), small_options())
+
+
+@pytest.fixture
+def make_take(tmp_path):
+    """Build a small take variant: ``make_take(rle_layout='B', ...)``."""
+    counter = iter(range(1000))
+
+    def build(**changes) -> Path:
+        return write_demo_take(tmp_path / f'take{next(counter)}', small_options(**changes))
+    return build
+
+
+@pytest.fixture
+def copy_take(tmp_path):
+    """A writable copy of a take directory, to break files in."""
+    def copy(source: Path, name: str = 'copy') -> Path:
+        target = tmp_path / name
+        shutil.copytree(source, target, symlinks=True)
+        return target
+    return copy
+
+
+def find(root: Path, pattern: str) -> Path:
+    """The one file under root matching a glob pattern."""
+    matches = sorted(root.rglob(pattern))
+    assert len(matches) == 1, matches
+    return matches[0]
+
+
+_domains = iter(range(10_000))
+
+
+@pytest.fixture
+def ros_env():
+    """Environment for this test's ROS processes: its own domain id, localhost only,
+    so that tests (and parallel runs) never hear each other."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str((os.getpid() + next(_domains)) % 90 + 5)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
+    env['PYTHONUNBUFFERED'] = '1'
+    return env

@@ -1,0 +1,73 @@
+"""``info``: text and JSON summaries, exit codes, and no tracebacks on bad takes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mpi08_ros.cli import info
+
+BIN = Path(sys.executable).parent
+
+
+def test_json_keys_and_values(small_dir, capsys):
+    assert info.run(info.parser().parse_args([str(small_dir), '--json'])) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out['frames'] == 24 and out['fps'] == 40.0
+    assert out['views'] == [0, 1, 2, 3]
+    assert out['image_size'] == [160, 120]
+    assert out['sensors'][0] == {'name': 'lknee_lankle', 'joint_id': 10,
+                                 'body_part': 'lknee lankle', 'topic': '/mpi08/imu/lknee_lankle'}
+    assert out['mesh'] == {'vertices': 1710, 'faces': 3360, 'joints': 14, 'skinning_weights': 2,
+                           'face_index_base': 1, 'height_m': pytest.approx(1.761, abs=1e-3)}
+    assert out['length_unit']['unit'] == 'mm'
+    assert set(out['files']) >= {'mesh', 'sensors', 'projections', 'silhouettes'}
+    assert out['calibration']['00']['p_relative_error'] < 1e-6
+
+
+def test_text_summary(small_dir, capsys):
+    assert info.run(info.parser().parse_args([str(small_dir)])) == 0
+    out = capsys.readouterr().out
+    assert 'take demo_walk_01' in out and 'frames: 24 at 40 fps' in out
+    assert '/mpi08/imu/chest_neck' in out and 'height 1.761 m' in out
+
+
+def test_root_with_several_takes_lists_them(make_take, tmp_path, capsys):
+    root = tmp_path / 'root'
+    make_take(actor='ab').rename(root)
+    second = make_take(actor='br')
+    (second / 'Silhouettes').rename(root / 'br_silhouettes')
+    assert info.run(info.parser().parse_args([str(root)])) == 0
+    out = capsys.readouterr().out
+    assert 'ab_walk_01' in out and 'br_walk_01' in out and '--take' in out
+
+
+def run_info(*args):
+    return subprocess.run([str(BIN / 'info'), *args], capture_output=True, text=True, timeout=60)
+
+
+def test_invalid_take_exits_1_with_one_clear_line(small_dir, copy_take):
+    root = copy_take(small_dir)
+    mesh = root / 'InputFiles' / 'MeshModel.dat'
+    lines = mesh.read_text().splitlines()
+    mesh.write_text('\n'.join(lines[:100]) + '\n')
+    result = run_info(str(root))
+    assert result.returncode == 1
+    assert 'Traceback' not in result.stderr
+    assert result.stderr.startswith(f'error: {mesh}:100: truncated')
+    assert result.stdout == ''
+
+
+def test_usage_error_exits_2():
+    result = run_info('--json')
+    assert result.returncode == 2 and 'usage:' in result.stderr
+
+
+def test_warnings_go_to_stderr(make_take):
+    result = run_info(str(make_take(uncalibrated_view=99)))
+    assert result.returncode == 0
+    assert 'warning: ' in result.stderr and 'view 99' in result.stderr
