@@ -8,6 +8,9 @@ from pathlib import Path
 
 import pytest
 
+# Tests talk to their node processes over DDS on this machine only.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
 from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
 
 

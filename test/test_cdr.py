@@ -39,7 +39,8 @@ def examples():
 def test_round_trip_through_rclpy(msg):
     ours = cdr.serialize(msg)
     theirs = serialize_message(msg)
-    assert len(ours) == len(theirs)
+    assert len(ours) == len(theirs) + (-len(theirs) % 4)  # padded as on the wire
+    assert ours[len(theirs):] == bytes(len(ours) - len(theirs))
     assert deserialize_message(ours, type(msg)) == deserialize_message(theirs, type(msg))
 
 
@@ -50,7 +51,8 @@ def test_round_trip_through_rclpy(msg):
 def test_byte_equal_where_rclpy_has_no_padding(msg):
     # frame_ids chosen so that the string ends on an 8-byte boundary: no padding
     # bytes for rclpy to leave uninitialised.
-    assert cdr.serialize(msg) == serialize_message(msg)
+    theirs = serialize_message(msg)
+    assert cdr.serialize(msg) == theirs + bytes(-len(theirs) % 4)
 
 
 def test_padding_is_zero_and_output_deterministic():
@@ -67,4 +69,4 @@ def test_marked_offsets_point_at_field_data():
     assert np.frombuffer(data, '<f8', count=4, offset=offsets['orientation'])[0] == 0.5
     image = Image(data=b'\x01\x02')
     data, offsets = cdr.serialize_marked(image, ['data'])
-    assert data[offsets['data']:] == b'\x02\x00\x00\x00\x01\x02'
+    assert data[offsets['data']:] == b'\x02\x00\x00\x00\x01\x02\x00\x00'

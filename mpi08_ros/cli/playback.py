@@ -1,25 +1,78 @@
-"""``playback``: not implemented yet (see the project's issues)."""
+"""``playback``: the rclpy node that plays a take as live topics.
+
+Usage: ``playback [--ros-args -p take_dir:=... -p rate:=2.0 ...]`` or
+``ros2 run mpi08_ros playback --ros-args ...``. Ctrl-C / SIGTERM stop cleanly
+(the current frame is finished and a recording finalised) with exit 0; a bad
+parameter or an invalid take is logged in one line and exits 1.
+"""
 
 from __future__ import annotations
 
 import argparse
+import io
+import signal
 import sys
+import threading
 
-from ._common import EXIT_ERROR, print_error, run_main
+from ._common import EXIT_ERROR, EXIT_OK
 
 
 def parser() -> argparse.ArgumentParser:
-    """Command-line interface."""
-    return argparse.ArgumentParser(prog='playback', description='playback an MPI08 take '
-                                   '(not implemented yet).')
+    """The non-ROS command line (only --help); parameters come as ROS arguments."""
+    from ..playback.node import print_parameters
+
+    table = io.StringIO()
+    print_parameters(table)
+    return argparse.ArgumentParser(
+        prog='playback', formatter_class=argparse.RawDescriptionHelpFormatter,
+        description='Play an MPI08 take as ROS 2 topics (IMU, camera_info, silhouettes, mesh) '
+        'at its frame rate, like ros2 bag play.',
+        epilog='parameters (--ros-args -p name:=value):\n' + table.getvalue() +
+        '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)')
 
 
-def run(args: argparse.Namespace) -> int:
-    """Say that the command does not exist yet."""
-    print_error('playback is not implemented yet')
-    return EXIT_ERROR
+def run(argv: list[str]) -> int:
+    """Start rclpy and the node, spin until the take ends or a signal arrives."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from ..dataset import DatasetError
+    from ..playback.config import ConfigError
+    from ..playback.node import NODE_NAME, PlaybackNode
+
+    # Our own handlers, so that a signal lets the current frame finish and the
+    # recording close before rclpy shuts down.
+    stop = threading.Event()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    sys.setswitchinterval(0.0005)  # the publish thread gets the GIL back quickly
+    logger = rclpy.logging.get_logger(NODE_NAME)
+    node = None
+    try:
+        try:
+            node = PlaybackNode(stop)
+        except (ConfigError, DatasetError, ValueError, OSError) as exc:
+            logger.error(str(exc))
+            return EXIT_ERROR
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.start()
+        while not stop.is_set() and not node.done.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        code = node.close()
+        return code
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point."""
-    sys.exit(run_main(parser(), run, argv))
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if argv is None else argv)
+    parser().parse_args(remove_ros_args(argv)[1:])  # --help, or a usage error (exit 2)
+    sys.exit(run(argv))

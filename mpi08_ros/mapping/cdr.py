@@ -7,6 +7,11 @@ as Fast DDS does) with zeroed padding, driven by the generated classes' own
 type introspection (``SLOT_TYPES``), so any message type is covered. The tests
 prove it against ``deserialize_message`` and, where a message has no padding,
 byte for byte against ``serialize_message``.
+
+Output is padded with zeros to a multiple of 4 bytes, as Fast DDS puts a
+serialised payload on the wire (a 357-byte CameraInfo arrives as 360 bytes), so
+the bytes we publish, the bytes a subscriber receives and the bytes we record
+are the same.
 """
 
 from __future__ import annotations
@@ -182,11 +187,17 @@ def _encode_into(writer: CdrWriter, msg, plan, marks: Iterable[str] = (),
         encode(writer, getattr(msg, name))
 
 
+def _pad_to_wire(buffer: bytearray) -> bytes:
+    buffer += bytes(-len(buffer) % 4)
+    return bytes(buffer)
+
+
 def serialize(msg) -> bytes:
-    """CDR bytes of a ROS 2 message instance, padding zeroed (deterministic)."""
+    """CDR bytes of a ROS 2 message instance, padding zeroed (deterministic),
+    length a multiple of 4 (as on the wire)."""
     writer = CdrWriter()
     _encode_into(writer, msg, _plan(type(msg)))
-    return bytes(writer.buffer)
+    return _pad_to_wire(writer.buffer)
 
 
 def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:
@@ -196,7 +207,7 @@ def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:
     offsets: dict[str, int] = {}
     marks = tuple(marks)
     _encode_into(writer, msg, _plan(type(msg)), marks, offsets)
-    return bytes(writer.buffer), offsets
+    return _pad_to_wire(writer.buffer), offsets
 
 
 #: Header.stamp is the first field of every stamped message: int32 sec at byte 4,

@@ -56,6 +56,11 @@ class Topic:
 
 
 _IMU_ORIENTATION = struct.Struct('<dddd')
+
+
+def _wire_length(length: int) -> int:
+    """Serialised payloads travel padded to a multiple of 4 bytes (see mapping.cdr)."""
+    return length + (-length % 4)
 _COUNT = struct.Struct('<I')
 
 
@@ -171,7 +176,7 @@ class TakeStream:
         for view, info_topic, info, image_topic, prefix, height, width in self._views:
             cdr.STAMP.pack_into(info, cdr.STAMP_OFFSET, sec, nanosec)
             out.append((info_topic, bytes(info)))
-            buffer = bytearray(len(prefix) + height * width)
+            buffer = bytearray(_wire_length(len(prefix) + height * width))
             buffer[:len(prefix)] = prefix
             cdr.STAMP.pack_into(buffer, cdr.STAMP_OFFSET, sec, nanosec)
             pixels = np.frombuffer(buffer, dtype=np.uint8, count=height * width,

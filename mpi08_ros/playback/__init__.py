@@ -1,0 +1,1 @@
+"""Live playback: typed configuration, a pure scheduler, and a thin rclpy node."""

@@ -1,0 +1,1 @@
+"""MCAP recording: the one writer used by both ``convert`` and the node's ``record``."""

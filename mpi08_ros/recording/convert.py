@@ -1,0 +1,103 @@
+"""Offline conversion of a take to MCAP: the same topics, bytes and stamps as playback."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..dataset import Take
+from ..mapping import names
+from ..mapping.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns
+from ..mapping.stream import TakeStream
+from .recorder import (
+    RecordingSummary,
+    TakeRecorder,
+    calibration_attachments,
+    provenance,
+    recorded_topics,
+)
+
+
+@dataclass(frozen=True)
+class ConvertOptions:
+    """How to convert.
+
+    Attributes:
+        start_frame, end_frame: inclusive frame range (-1 = the last frame).
+        compression: chunk compression, ``zstd`` (default), ``lz4`` or ``none``.
+        stamp_origin_ns: header stamp of the first converted frame (fixed default,
+            2010-06-01T00:00:00Z, so conversions are deterministic).
+        world_frame: frame id of world-referenced messages.
+        qos_depth: depth recorded in the per-frame topics' QoS metadata.
+        include_tf: write ``/tf_static`` where tf2_msgs is available.
+        chunk_crc, zstd_level, chunk_size, background: MCAP writer tuning.
+    """
+
+    start_frame: int = 0
+    end_frame: int = -1
+    compression: str = 'zstd'
+    stamp_origin_ns: int = DEFAULT_ORIGIN_NS
+    world_frame: str = names.DEFAULT_WORLD_FRAME
+    qos_depth: int = 100
+    include_tf: bool = True
+    chunk_crc: bool = True
+    zstd_level: int = 1
+    chunk_size: int = 4 << 20
+    background: bool = True
+
+
+def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
+    """Validate an inclusive frame range (end -1 = last) against a take's length."""
+    last = num_frames - 1 if end == -1 else end
+    if start < 0:
+        raise ValueError(f'start frame {start} is negative')
+    if start > num_frames - 1:
+        raise ValueError(f'start frame {start} is past the last frame {num_frames - 1}')
+    if end < -1 or last > num_frames - 1:
+        raise ValueError(f'end frame {end} is outside the take (frames 0..{num_frames - 1}, or '
+                         f'-1 for the last)')
+    if last < start:
+        raise ValueError(f'end frame {end} is before start frame {start}')
+    return start, last
+
+
+def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = ConvertOptions(),
+                 progress: Callable[[int], None] | None = None) -> RecordingSummary:
+    """Write frames ``start..end`` of ``take`` to ``out_path`` (atomically).
+
+    Static (latched) topics are written once, stamped like the first frame,
+    before it; every frame's messages share one stamp, ``origin + k / fps``;
+    log time = publish time = that stamp.
+
+    Args:
+        progress: called with the number of frames done after each frame.
+    """
+    start, end = frame_range(take.num_frames, options.start_frame, options.end_frame)
+    if options.stamp_origin_ns <= 0:
+        raise ValueError('the stamp origin must be after 1970 (stamps are never 0)')
+    stream = TakeStream(take, world_frame=options.world_frame, include_tf=options.include_tf)
+    topics = recorded_topics(stream.topics, [names.absolute(t.name) for t in stream.topics],
+                             options.qos_depth)
+    origin = options.stamp_origin_ns
+    recorder = TakeRecorder(
+        out_path, topics,
+        metadata=provenance(take, start_frame=start, end_frame=end,
+                            world_frame=options.world_frame),
+        attachments=calibration_attachments(take), attachment_time=origin,
+        compression=options.compression, chunk_crc=options.chunk_crc,
+        zstd_level=options.zstd_level, chunk_size=options.chunk_size,
+        background=options.background)
+    try:
+        for topic, data in stream.static_messages(origin):
+            recorder.write(topic, data, origin)
+        for done, index in enumerate(range(start, end + 1), 1):
+            stamp = frame_stamp_ns(origin, index, start, take.fps)
+            for topic, data in stream.frame_messages(index, stamp):
+                recorder.write(topic, data, stamp)
+            if progress is not None:
+                progress(done)
+        return recorder.finish()
+    except BaseException:
+        recorder.abort()
+        raise

@@ -1,0 +1,351 @@
+"""A chunked, indexed MCAP writer with compression off the caller's thread.
+
+Records are encoded with the ``mcap`` library's record classes, except the two
+on the hot path -- Message records and the Chunk record's header -- which are
+packed here straight into the chunk buffer (one copy of each message's bytes).
+Finished chunks go to a single background thread that compresses them (zstd
+and lz4 release the GIL), optionally checksums them, and writes them in order,
+followed by their message indexes. The summary section (schemas, channels,
+statistics, chunk/attachment/metadata indexes, summary offsets) and footer are
+written by :meth:`McapWriter.finish`.
+"""
+
+from __future__ import annotations
+
+import queue
+import struct
+import threading
+import zlib
+from collections import defaultdict
+from dataclasses import dataclass, field
+from typing import IO
+
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b'\x89MCAP0\r\n'
+COMPRESSIONS = ('zstd', 'lz4', 'none')
+_MESSAGE = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish
+_MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class WriterError(RuntimeError):
+    """Writing the MCAP file failed (e.g. the disk is full); the cause is chained."""
+
+
+@dataclass
+class _Chunk:
+    data: bytearray = field(default_factory=bytearray)
+    start: int = 0
+    end: int = 0
+    count: int = 0
+    indexes: dict[int, list[tuple[int, int]]] = field(default_factory=lambda: defaultdict(list))
+
+
+def _compressor(compression: str, zstd_level: int):
+    if compression == 'zstd':
+        import zstandard
+
+        context = zstandard.ZstdCompressor(level=zstd_level)
+        return context.compress
+    if compression == 'lz4':
+        import lz4.frame
+
+        return lz4.frame.compress
+    if compression == 'none':
+        return None
+    raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, not {compression!r}')
+
+
+class McapWriter:
+    """Write an MCAP file to an open binary stream.
+
+    Args:
+        stream: a writable, seekable-or-not binary stream (offsets are counted here).
+        compression: ``zstd`` (default), ``lz4`` or ``none``.
+        chunk_size: uncompressed bytes after which a chunk is closed.
+        zstd_level: zstd compression level.
+        chunk_crc: compute each chunk's uncompressed CRC32 (0 = not computed is
+            allowed by the format and skips a pass over every byte).
+        background: compress and write on a background thread.
+    """
+
+    def __init__(self, stream: IO[bytes], *, compression: str = 'zstd',
+                 chunk_size: int = 4 << 20, zstd_level: int = 1, chunk_crc: bool = True,
+                 background: bool = True) -> None:
+        self._stream = stream
+        self._compression = compression
+        self._compress = _compressor(compression, zstd_level)
+        self._chunk_size = chunk_size
+        self._chunk_crc = chunk_crc
+        self._offset = 0
+        self._chunk = _Chunk()
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = defaultdict(int)
+        self._message_count = 0
+        self._start = 0
+        self._end = 0
+        self._error: BaseException | None = None
+        self._queue: queue.Queue | None = None
+        self._thread: threading.Thread | None = None
+        self._finished = False
+        if background:
+            self._queue = queue.Queue(maxsize=4)  # bounds memory to a few chunks
+            self._thread = threading.Thread(target=self._work, name='mcap-writer', daemon=True)
+            self._thread.start()
+
+    # --- the background side ------------------------------------------------------
+
+    def _work(self) -> None:
+        assert self._queue is not None
+        while True:
+            job = self._queue.get()
+            try:
+                if job is None:
+                    return
+                if self._error is None:
+                    job()
+            except BaseException as exc:  # kept and raised on the caller's thread
+                self._error = exc
+            finally:
+                self._queue.task_done()
+
+    def _submit(self, job) -> None:
+        self._raise_pending()
+        if self._queue is None:
+            try:
+                job()
+            except OSError as exc:
+                raise WriterError(f'writing the MCAP file failed: {exc}') from exc
+        else:
+            self._queue.put(job)
+
+    def _raise_pending(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            if isinstance(error, OSError):
+                raise WriterError(f'writing the MCAP file failed: {error}') from error
+            raise error
+
+    def _write(self, data) -> int:
+        offset = self._offset
+        self._stream.write(data)
+        self._offset += len(data)
+        return offset
+
+    def _write_record(self, record) -> tuple[int, int]:
+        builder = RecordBuilder()
+        record.write(builder)
+        data = builder.end()
+        return self._write(data), len(data)
+
+    def _write_chunk(self, chunk: _Chunk) -> None:
+        data = chunk.data
+        compressed = self._compress(data) if self._compress else data
+        crc = zlib.crc32(data) if self._chunk_crc else 0
+        compression = '' if self._compression == 'none' else self._compression
+        name = compression.encode()
+        body_length = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
+        head = struct.pack(f'<BQQQQII{len(name)}sQ', Opcode.CHUNK, body_length, chunk.start,
+                           chunk.end, len(data), crc, len(name), name, len(compressed))
+        start = self._write(head)
+        self._write(compressed)
+        chunk_length = self._offset - start
+        index_start = self._offset
+        offsets = {}
+        for channel_id, records in chunk.indexes.items():
+            offsets[channel_id], _ = self._write_record(MessageIndex(channel_id, records))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=chunk.start, message_end_time=chunk.end,
+            chunk_start_offset=start, chunk_length=chunk_length,
+            message_index_offsets=offsets, message_index_length=self._offset - index_start,
+            compression=compression, compressed_size=len(compressed),
+            uncompressed_size=len(data)))
+
+    # --- the caller's side ---------------------------------------------------------
+
+    def start(self, profile: str = 'ros2', library: str = 'mpi08_ros') -> None:
+        """Write the magic and the Header record."""
+        self._submit(lambda: (self._write(MAGIC), self._write_record(Header(profile, library))))
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> int:
+        """Register a schema (written at once, outside chunks); returns its id."""
+        schema = Schema(id=len(self._schemas) + 1, name=name, encoding=encoding, data=data)
+        self._schemas.append(schema)
+        self._submit(lambda: self._write_record(schema))
+        return schema.id
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
+                    metadata: dict[str, str]) -> int:
+        """Register a channel (written at once, outside chunks); returns its id."""
+        channel = Channel(id=len(self._channels) + 1, topic=topic,
+                          message_encoding=message_encoding, metadata=dict(metadata),
+                          schema_id=schema_id)
+        self._channels.append(channel)
+        self._submit(lambda: self._write_record(channel))
+        return channel.id
+
+    def add_message(self, channel_id: int, log_time: int, publish_time: int, data,
+                    sequence: int = 0) -> None:
+        """Append a message to the current chunk (closed when it exceeds chunk_size)."""
+        chunk = self._chunk
+        if chunk.count == 0:
+            chunk.start = chunk.end = log_time
+        else:
+            chunk.start = min(chunk.start, log_time)
+            chunk.end = max(chunk.end, log_time)
+        chunk.indexes[channel_id].append((log_time, len(chunk.data)))
+        chunk.data += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id,
+                                    sequence, log_time, publish_time)
+        chunk.data += data
+        chunk.count += 1
+        if self._message_count == 0:
+            self._start = self._end = log_time
+        else:
+            self._start = min(self._start, log_time)
+            self._end = max(self._end, log_time)
+        self._message_count += 1
+        self._counts[channel_id] += 1
+        if len(chunk.data) >= self._chunk_size:
+            self.flush_chunk()
+
+    def flush_chunk(self) -> None:
+        """Close the current chunk and hand it to the writer thread."""
+        chunk = self._chunk
+        if chunk.count == 0:
+            return
+        self._chunk = _Chunk()
+        self._submit(lambda: self._write_chunk(chunk))
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A Metadata record (data section, indexed)."""
+        self.flush_chunk()
+        record = Metadata(name=name, metadata=dict(data))
+
+        def job() -> None:
+            offset, length = self._write_record(record)
+            self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+        self._submit(job)
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int,
+                       create_time: int = 0) -> None:
+        """An Attachment record (data section, indexed)."""
+        self.flush_chunk()
+        record = Attachment(create_time=create_time, log_time=log_time, name=name,
+                            media_type=media_type, data=bytes(data))
+
+        def job() -> None:
+            offset, length = self._write_record(record)
+            self._attachment_indexes.append(AttachmentIndex(
+                offset=offset, length=length, log_time=log_time, create_time=create_time,
+                data_size=len(record.data), name=name, media_type=media_type))
+        self._submit(job)
+
+    def wait(self) -> None:
+        """Block until everything submitted is written (raises a pending error)."""
+        if self._queue is not None:
+            self._queue.join()
+        self._raise_pending()
+
+    @property
+    def message_count(self) -> int:
+        """Messages added so far."""
+        return self._message_count
+
+    @property
+    def channel_message_counts(self) -> dict[int, int]:
+        """Messages per channel id so far."""
+        return dict(self._counts)
+
+    @property
+    def time_range(self) -> tuple[int, int]:
+        """(first, last) log time so far (0, 0 before any message)."""
+        return self._start, self._end
+
+    @property
+    def bytes_written(self) -> int:
+        """Bytes written to the stream so far."""
+        return self._offset
+
+    def finish(self) -> None:
+        """Write the last chunk, the summary section and the footer; stop the thread."""
+        if self._finished:
+            return
+        self.flush_chunk()
+        self.wait()
+        self._finished = True
+        self._stop_thread()
+        try:
+            self._write_summary()
+        except OSError as exc:
+            raise WriterError(f'writing the MCAP file failed: {exc}') from exc
+
+    def close(self) -> None:
+        """Stop the background thread without writing a summary (after a failure)."""
+        self._finished = True
+        self._stop_thread()
+
+    def _stop_thread(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            assert self._queue is not None
+            self._queue.put(None)
+            self._thread.join()
+        self._thread = None
+
+    def _write_summary(self) -> None:
+        self._write_record(DataEnd(0))
+        summary_start = self._offset
+        builder = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode, records) -> None:
+            begin = builder.count
+            for record in records:
+                record.write(builder)
+            if records:
+                offsets.append(SummaryOffset(group_opcode=opcode,
+                                             group_start=summary_start + begin,
+                                             group_length=builder.count - begin))
+
+        group(Opcode.SCHEMA, self._schemas)
+        group(Opcode.CHANNEL, self._channels)
+        group(Opcode.STATISTICS, [Statistics(
+            message_count=self._message_count, schema_count=len(self._schemas),
+            channel_count=len(self._channels), attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start, message_end_time=self._end,
+            channel_message_counts=dict(sorted(self._counts.items())))])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + builder.count
+        for offset in offsets:
+            offset.write(builder)
+        summary = builder.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 8 + 8 + 4, summary_start,
+                                     summary_offset_start), crc)
+        self._write(summary)
+        self._write_record(Footer(summary_start=summary_start,
+                                  summary_offset_start=summary_offset_start, summary_crc=crc))
+        self._write(MAGIC)
+        self._stream.flush()

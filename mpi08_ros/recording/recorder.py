@@ -1,0 +1,200 @@
+"""The one MCAP recorder: a take's topics in a rosbag2-compatible, atomic MCAP file.
+
+Used by offline ``convert`` and by the playback node's ``record`` parameter, so a
+recording and a conversion hold the same topics, schemas, QoS metadata and
+provenance. The file is written to ``<OUT>.partial`` beside ``OUT`` and renamed
+when finished; on failure the temporary file is removed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import __version__
+from ..dataset import Take
+from ..mapping.stream import CLOCK, FRAME, LATCHED, Topic
+from . import schemas
+from .mcap_writer import McapWriter, WriterError
+from .rosbag2_metadata import QosSpec, TopicRecord, bag_metadata_yaml, qos_profiles_yaml
+
+PARTIAL_SUFFIX = '.partial'
+
+
+def partial_path(out_path: Path) -> Path:
+    """``OUT.partial``: obviously a temporary file, and the same name on every run."""
+    return out_path.with_name(out_path.name + PARTIAL_SUFFIX)
+
+
+def qos_for(role: str, depth: int) -> QosSpec:
+    """The QoS each topic role is published with (and re-offered by ros2 bag play)."""
+    if role == FRAME:
+        return QosSpec('reliable', 'volatile', depth)
+    if role == LATCHED:
+        return QosSpec('reliable', 'transient_local', 1)
+    if role == CLOCK:
+        return QosSpec('best_effort', 'volatile', 1)
+    raise ValueError(f'unknown topic role {role!r}')
+
+
+@dataclass(frozen=True)
+class RecordedTopic:
+    """A channel to record: the resolved topic name, its type and QoS."""
+
+    name: str
+    type_name: str
+    qos: QosSpec
+
+
+@dataclass(frozen=True)
+class RecordingSummary:
+    """What a finished recording holds."""
+
+    path: Path
+    messages: int
+    bytes: int
+    start_ns: int
+    end_ns: int
+
+
+def provenance(take: Take, *, start_frame: int, end_frame: int, world_frame: str) -> dict:
+    """The ``mpi08`` metadata record: where the data came from and how it was read."""
+    files = [{'role': f.role, 'name': f.path.name, 'size': f.size, 'sha256': f.sha256}
+             for f in take.source_files()]
+    return {
+        'take': take.take_id, 'actor': take.files.actor, 'sequence': take.files.sequence,
+        'take_number': take.files.take, 'fps': repr(take.fps),
+        'frames': str(end_frame - start_frame + 1), 'take_frames': str(take.num_frames),
+        'start_frame': str(start_frame), 'end_frame': str(end_frame),
+        'views': json.dumps(list(take.views)),
+        'sensors': json.dumps([{'name': name, 'joint_id': int(joint), 'body_part': part}
+                               for name, joint, part in zip(take.sensors.names,
+                                                            take.sensors.joint_ids,
+                                                            take.sensors.body_parts)]),
+        'orientations': take.orientation_variant,
+        'length_unit': take.length_unit.unit, 'length_unit_reason': take.length_unit.reason,
+        'up_axis': take.world.up_axis, 'world_frame': world_frame,
+        'rle': json.dumps({f'{view:02d}': [take.silhouettes[view].layout,
+                                            take.silhouettes[view].order]
+                           for view in take.views}),
+        'source_files': json.dumps(files),
+        'writer': f'mpi08_ros {__version__}',
+    }
+
+
+def calibration_attachments(take: Take) -> list[tuple[str, bytes]]:
+    """MeshModel.dat and each view's proj??.dat, to carry with the recording."""
+    paths = [take.files.mesh] + [take.files.projections[view] for view in take.views]
+    return [(path.name, path.read_bytes()) for path in paths]
+
+
+def recorded_topics(topics: list[Topic], names: list[str], depth: int) -> list[RecordedTopic]:
+    """Channels for a stream's topics under their resolved names."""
+    return [RecordedTopic(name, topic.type_name, qos_for(topic.role, depth))
+            for topic, name in zip(topics, names)]
+
+
+class TakeRecorder:
+    """Write topics to ``out_path`` atomically.
+
+    Args:
+        out_path: the final file name.
+        topics: the channels, in the stream's topic order (index = topic index).
+        metadata: the ``mpi08`` provenance record.
+        attachments: (name, bytes) files to attach.
+        attachment_time: log time (ns) of the attachments.
+        compression: ``zstd``, ``lz4`` or ``none``.
+        chunk_crc, zstd_level, chunk_size, background: see :class:`McapWriter`.
+    """
+
+    def __init__(self, out_path: Path | str, topics: list[RecordedTopic], *,
+                 metadata: dict[str, str], attachments: list[tuple[str, bytes]] = (),
+                 attachment_time: int = 0, compression: str = 'zstd', chunk_crc: bool = True,
+                 zstd_level: int = 1, chunk_size: int = 4 << 20,
+                 background: bool = True) -> None:
+        self.out_path = Path(out_path)
+        self.temp_path = partial_path(self.out_path)
+        self.topics = topics
+        if self.out_path.is_dir():
+            raise WriterError(f'{self.out_path} is a directory')
+        # A stale temporary file from an interrupted run is replaced.
+        self._file = open(self.temp_path, 'wb')
+        self._closed = False
+        try:
+            self._writer = McapWriter(self._file, compression=compression, chunk_crc=chunk_crc,
+                                      zstd_level=zstd_level, chunk_size=chunk_size,
+                                      background=background)
+            import mcap
+
+            self._writer.start('ros2', f'mpi08_ros {__version__}; mcap-python '
+                               f'{getattr(mcap, "__version__", "")}'.strip())
+            schema_ids: dict[str, int] = {}
+            self._channels = []
+            for topic in topics:
+                if topic.type_name not in schema_ids:
+                    schema_ids[topic.type_name] = self._writer.add_schema(
+                        topic.type_name, 'ros2msg',
+                        schemas.message_definition(topic.type_name).encode('utf-8'))
+                self._channels.append(self._writer.add_channel(
+                    topic.name, 'cdr', schema_ids[topic.type_name], {
+                        'offered_qos_profiles': qos_profiles_yaml(topic.qos),
+                        'topic_type_hash': schemas.type_hash(topic.type_name)}))
+            self._writer.add_metadata('mpi08', metadata)
+            for name, data in attachments:
+                self._writer.add_attachment(name, 'text/plain', data, attachment_time)
+        except BaseException:
+            self.abort()
+            raise
+
+    def write(self, topic_index: int, data, log_time: int, publish_time: int | None = None) -> None:
+        """Record one serialised message of topic ``topic_index``."""
+        self._writer.add_message(self._channels[topic_index], log_time,
+                                 log_time if publish_time is None else publish_time, data)
+
+    @property
+    def message_count(self) -> int:
+        """Messages recorded so far."""
+        return self._writer.message_count
+
+    def finish(self) -> RecordingSummary:
+        """Write the rosbag2 metadata and the summary, then move the file into place."""
+        try:
+            counts = self._writer.channel_message_counts
+            start, end = self._writer.time_range
+            records = [TopicRecord(t.name, t.type_name, t.qos, schemas.type_hash(t.type_name),
+                                   counts.get(channel, 0))
+                       for t, channel in zip(self.topics, self._channels)]
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': bag_metadata_yaml(
+                records, start_ns=start, end_ns=end, message_count=self._writer.message_count,
+                file_name=self.out_path.name)})
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+            self._closed = True
+            os.replace(self.temp_path, self.out_path)
+        except BaseException:
+            self.abort()
+            raise
+        return RecordingSummary(self.out_path, self._writer.message_count,
+                                self._writer.bytes_written, start, end)
+
+    def abort(self) -> None:
+        """Stop writing and remove the temporary file (nothing is left under OUT)."""
+        try:
+            writer = getattr(self, '_writer', None)
+            if writer is not None:
+                writer.close()
+        finally:
+            if not self._closed:
+                self._closed = True
+                try:
+                    self._file.close()
+                except OSError:
+                    pass
+            try:
+                self.temp_path.unlink()
+            except FileNotFoundError:
+                pass
