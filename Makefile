@@ -10,6 +10,7 @@ PIP := $(PY) -m pip --disable-pip-version-check
 RUNTIME_STAMP := $(VENV)/.runtime-installed
 DEV_STAMP := $(VENV)/.dev-installed
 DEMO_DIR ?= $(VENV)/cache/demo_take
+DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
 
 .PHONY: demo test bench fuzz venv clean
 
@@ -31,6 +32,8 @@ venv: $(DEV_STAMP)
 demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/make_demo_take $(DEMO_DIR)
 	$(VENV)/bin/info $(DEMO_DIR)
+	$(VENV)/bin/playback --ros-args -p take_dir:=$(abspath $(DEMO_DIR)) -p record:=$(abspath $(DEMO_MCAP))
+	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
 
 test: $(DEV_STAMP)
 	$(PY) -m pytest

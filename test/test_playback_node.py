@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -46,6 +47,7 @@ def run(ros_env, tmp_path):
         started.append(listener)
         return listener
 
+    start_node.env = ros_env
     yield start_node, listen
     for thing in reversed(started):
         thing.close()
@@ -288,3 +290,21 @@ def test_invalid_take_exits_1_with_the_dataset_error(run, tmp_path, take_dir):
     node = start_node(take_dir=broken)
     assert node.wait(30) == 1
     assert 'SensorOrisTaSa_demo_walk_01.dat:1:' in node.log and 'Traceback' not in node.log
+
+
+def test_params_yaml_file(run, take_dir, take, tmp_path):
+    import subprocess
+
+    from ros_helpers import BIN
+
+    params = tmp_path / 'params.yaml'
+    text = (Path(__file__).resolve().parents[1] / 'config' / 'playback.yaml').read_text()
+    params.write_text(text.replace('take_dir: ""', f'take_dir: "{take_dir}"')
+                      .replace('views: [0, 1, 2, 3]', 'views: [2]')
+                      .replace('end_frame: -1', 'end_frame: 4')
+                      .replace('rate: 1.0', 'rate: 4.0'))
+    start_node, listen = run
+    result = subprocess.run([str(BIN / 'playback'), '--ros-args', '--params-file', str(params)],
+                            env=start_node.env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert 'frames 0..4 of 40 at 40 fps x 4, views [2]' in result.stderr + result.stdout

@@ -47,9 +47,13 @@ def parser() -> argparse.ArgumentParser:
 def _progress_bar(total: int, quiet: bool):
     if quiet or not sys.stderr.isatty():
         return None
+    import shutil
+
     from tqdm import tqdm
 
-    return tqdm(total=total, unit='frame', desc='convert', file=sys.stderr, dynamic_ncols=True)
+    size = shutil.get_terminal_size(fallback=(80, 24))  # a pty may report 0 x 0
+    return tqdm(total=total, unit='frame', desc='convert', file=sys.stderr, ncols=size.columns,
+                nrows=size.lines)
 
 
 def run(args: argparse.Namespace) -> int:

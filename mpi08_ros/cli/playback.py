@@ -61,12 +61,13 @@ def run(argv: list[str]) -> int:
         node.start()
         while not stop.is_set() and not node.done.is_set():
             executor.spin_once(timeout_sec=0.05)
-        code = node.close()
-        return code
+        return node.close()
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for signum in (signal.SIGINT, signal.SIGTERM):  # the work is done: exit quietly
+            signal.signal(signum, signal.SIG_IGN)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,122 @@
+"""``convert`` as a user runs it: summary, progress bar, exit codes, nothing half-written."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import re
+import signal
+import struct
+import subprocess
+import sys
+import termios
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+BIN = Path(sys.executable).parent
+
+
+def convert(*args, timeout=120):
+    return subprocess.run([str(BIN / 'convert'), *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def test_convert_prints_a_one_line_summary(small_dir, tmp_path):
+    out = tmp_path / 'out.mcap'
+    result = convert(small_dir, '-o', out)
+    assert result.returncode == 0, result.stderr
+    assert re.fullmatch(r'wrote .*out\.mcap: 24 frames, 318 messages, \d+ bytes in [\d.]+ s '
+                        r'\(\d+ frames/s, [\d.]+x real time\)\n', result.stdout), result.stdout
+    with open(out, 'rb') as stream:
+        assert make_reader(stream).get_summary().statistics.message_count == 318
+
+
+def test_quiet_prints_nothing(small_dir, tmp_path):
+    result = convert(small_dir, '-o', tmp_path / 'q.mcap', '--quiet')
+    assert result.returncode == 0 and result.stdout == '' and result.stderr == ''
+
+
+def test_options_reach_the_file(small_dir, tmp_path):
+    out = tmp_path / 'opts.mcap'
+    result = convert(small_dir, '-o', out, '--views', '0,2', '--start-frame', '3',
+                     '--end-frame', '6', '--compression', 'lz4', '--stamp-origin', '1000.5',
+                     '--orientations', 'aligned', '--up-axis', 'z', '--quiet')
+    assert result.returncode == 0, result.stderr
+    with open(out, 'rb') as stream:
+        reader = make_reader(stream)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        times = sorted({m.log_time for _, _, m in reader.iter_messages()})
+        metadata = {r.name: r.metadata for r in reader.iter_metadata()}
+    assert '/mpi08/cam01/silhouette' not in topics and '/mpi08/cam02/silhouette' in topics
+    assert times == [1_000_500_000_000 + k * 25_000_000 for k in range(4)]
+    assert metadata['mpi08']['orientations'] == 'aligned'
+    assert metadata['mpi08']['up_axis'] == 'z'
+
+
+def test_progress_bar_on_a_terminal(small_dir, tmp_path):
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 100, 0, 0))
+    process = subprocess.Popen([str(BIN / 'convert'), str(small_dir), '-o',
+                                str(tmp_path / 'tty.mcap')], stdout=subprocess.PIPE,
+                               stderr=follower, text=True)
+    os.close(follower)
+    output = b''
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:
+            break
+        if not data:
+            break
+        output += data
+    assert process.wait(60) == 0
+    text = output.decode(errors='replace')
+    assert '24/24' in text and 'frame/s' in text, text
+
+
+@pytest.mark.parametrize('args, code', [
+    (['--start-frame', '30'], 1),
+    (['--end-frame', '2', '--start-frame', '5'], 1),
+    (['--views', '7'], 1),
+    (['--compression', 'bzip2'], 2),
+    (['--views', 'x'], 2),
+])
+def test_bad_options(small_dir, tmp_path, args, code):
+    out = tmp_path / 'bad.mcap'
+    result = convert(small_dir, '-o', out, *args)
+    assert result.returncode == code, result.stderr
+    assert 'Traceback' not in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_invalid_take_exits_1_and_writes_nothing(small_dir, copy_take, tmp_path):
+    root = copy_take(small_dir)
+    (root / 'InputFiles' / 'ProjectionMatrices' / 'proj02.dat').write_text('P\n1 2 3 4\n')
+    out = tmp_path / 'out' / 'x.mcap'
+    out.parent.mkdir()
+    result = convert(root, '-o', out)
+    assert result.returncode == 1
+    assert result.stderr.startswith('error: ') and 'proj02.dat' in result.stderr
+    assert 'Traceback' not in result.stderr
+    assert list(out.parent.iterdir()) == []
+
+
+def test_ctrl_c_leaves_no_output_and_no_temp_file(make_take, tmp_path):
+    root = make_take(frames=300, width=320, height=240)
+    out = tmp_path / 'interrupted.mcap'
+    process = subprocess.Popen([str(BIN / 'convert'), str(root), '-o', str(out), '--quiet'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    partial = out.with_name(out.name + '.partial')
+    deadline = time.monotonic() + 30
+    while not (partial.exists() and partial.stat().st_size > 10_000):
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.005)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=30)
+    assert process.returncode == 130
+    assert 'Traceback' not in stderr
+    assert not out.exists() and not partial.exists()
