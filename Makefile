@@ -40,3 +40,6 @@ test: $(DEV_STAMP)
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache .hypothesis
+
+bench: $(DEV_STAMP)
+	$(PY) bench/bench.py

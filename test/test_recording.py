@@ -239,13 +239,13 @@ def test_other_compressions_hold_the_same_messages(converted, tmp_path, small_di
 def test_a_failure_midway_leaves_no_file(small_dir, tmp_path, monkeypatch):
     take = open_take(small_dir)
     out = tmp_path / 'fail.mcap'
-    original = TakeStream.frame_messages
+    original = TakeStream.write_frame
 
-    def failing(self, index, stamp):
+    def failing(self, index, stamp, write, reserve):
         if index == 7:
             raise RuntimeError('injected failure')
-        return original(self, index, stamp)
-    monkeypatch.setattr(TakeStream, 'frame_messages', failing)
+        return original(self, index, stamp, write, reserve)
+    monkeypatch.setattr(TakeStream, 'write_frame', failing)
     with pytest.raises(RuntimeError, match='injected'):
         convert_take(take, out)
     assert list(tmp_path.iterdir()) == []

@@ -36,7 +36,8 @@ def test_mat_and_dat_twins_decode_identically(demo_dir):
     dat = read_silhouettes(find(demo_dir, 'MPI_*_00.dat'))
     assert (mat.height, mat.width, mat.num_frames, mat.sampling_rate) == (1004, 1004, 80, 40.0)
     assert mat.layout == dat.layout == 'A'
-    np.testing.assert_array_equal(mat.values, dat.values)
+    for frame in range(mat.num_frames):
+        np.testing.assert_array_equal(mat.stream(frame), dat.stream(frame))
     mask = mat.mask(40)
     assert mask.dtype == np.uint8 and set(np.unique(mask)) == {0, 255}
     assert 10_000 < np.count_nonzero(mask) < 200_000  # a person-sized region
@@ -181,6 +182,18 @@ def test_truncated_compressed_mat(tmp_path):
     path.write_bytes(data[:len(data) - 40])
     with pytest.raises(SilhouetteError, match=r'truncated \.mat'):
         read_silhouettes(path)
+
+
+def test_long_takes_spill_runs_to_a_temporary_file(tmp_path, monkeypatch):
+    from mpi08_ros.dataset import runstore
+
+    monkeypatch.setattr(runstore, 'MAX_RESIDENT_BYTES', 200)
+    masks = random_masks(count=30)
+    path = tmp_path / 'MPI_xx_seq_01_40_00.mat'
+    writers.write_silhouettes_mat(path, writers.encode_masks(masks, 'A', 'column'), 9, 7, 40.0)
+    silhouettes = read_silhouettes(path)
+    assert silhouettes.runs.spilled
+    np.testing.assert_array_equal(masks_of(silhouettes), masks)
 
 
 def test_decompression_bomb_is_refused_before_scipy(tmp_path, monkeypatch):

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from ._common import EXIT_ERROR, EXIT_OK
 
@@ -31,6 +33,26 @@ def parser() -> argparse.ArgumentParser:
         '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)')
 
 
+_DDS_SETTINGS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
+                 'FASTDDS_BUILTIN_TRANSPORTS')
+
+
+def configure_fastdds(environ=os.environ) -> str | None:
+    """Use our large-shared-memory Fast DDS profile unless the user configured DDS.
+
+    Returns the profile path when it was applied. Must run before rclpy.init.
+    """
+    if environ.get('MPI08_ROS_FASTDDS_PROFILE', '1').lower() in ('0', 'false', 'no', 'off'):
+        return None
+    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
+        return None
+    if any(environ.get(name) for name in _DDS_SETTINGS):
+        return None
+    profile = Path(__file__).resolve().parents[1] / 'playback' / 'fastdds_large_data.xml'
+    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
+    return str(profile)
+
+
 def run(argv: list[str]) -> int:
     """Start rclpy and the node, spin until the take ends or a signal arrives."""
     import rclpy
@@ -44,10 +66,13 @@ def run(argv: list[str]) -> int:
     # Our own handlers, so that a signal lets the current frame finish and the
     # recording close before rclpy shuts down.
     stop = threading.Event()
+    configure_fastdds()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    sys.setswitchinterval(0.0005)  # the publish thread gets the GIL back quickly
+    # The publish thread must get the GIL back within a fraction of a millisecond
+    # when its deadline comes, even while the prefetch thread decodes masks.
+    sys.setswitchinterval(0.0001)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node = None
     try:

@@ -118,43 +118,51 @@ def foreground_runs(stream: np.ndarray, layout: str) -> Runs:
     return Runs(starts=starts[keep], ends=ends[keep])
 
 
+def _alternating(starts: np.ndarray, ends: np.ndarray, span: int) -> np.ndarray:
+    """(span,) uint8: 0, then 255 on each [start, end), 0 between; one np.repeat."""
+    bounds = np.empty(2 * starts.size + 2, dtype=np.int64)
+    bounds[0] = 0
+    bounds[1:-1:2] = starts
+    bounds[2:-1:2] = ends
+    bounds[-1] = span
+    values = np.zeros(bounds.size - 1, dtype=np.uint8)
+    values[1::2] = FOREGROUND
+    return np.repeat(values, np.diff(bounds))
+
+
 def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
               out: np.ndarray | None = None) -> np.ndarray:
     """Write foreground runs into a row-major H x W uint8 mask (255 = person).
 
-    Column-major runs are written as vertical slices straight into the row-major
-    array, so no dense transpose is needed; only the runs are visited.
+    The pixels between the first and the last run are expanded with one
+    ``np.repeat``; for column-major runs only the columns they span are then
+    transposed into place, so the cost follows the person, not the image.
 
     Args:
-        runs: foreground intervals in visiting order.
+        runs: foreground intervals in visiting order (sorted, disjoint).
         height, width: image size in pixels.
         order: ``column`` (MATLAB ``img(:)``) or ``row``.
         out: optional (H, W) uint8 array to fill (e.g. a view into a message
             buffer); it is cleared first.
     """
+    if order not in ORDERS:
+        raise ValueError(f'unknown RLE pixel order {order!r}')
     if out is None:
         out = np.zeros((height, width), dtype=np.uint8)
     else:
         out[...] = 0
-    starts = runs.starts.tolist()
-    ends = runs.ends.tolist()
-    if order == 'row':
-        flat = out.reshape(-1)
-        for start, end in zip(starts, ends):
-            flat[start:end] = FOREGROUND
+    if runs.starts.size == 0:
         return out
-    if order != 'column':
-        raise ValueError(f'unknown RLE pixel order {order!r}')
-    for start, end in zip(starts, ends):
-        first_col, first_row = divmod(start, height)
-        last_col, last_row = divmod(end - 1, height)
-        if first_col == last_col:
-            out[first_row:last_row + 1, first_col] = FOREGROUND
-        else:
-            out[first_row:, first_col] = FOREGROUND
-            if last_col > first_col + 1:
-                out[:, first_col + 1:last_col] = FOREGROUND
-            out[:last_row + 1, last_col] = FOREGROUND
+    first, last = int(runs.starts[0]), int(runs.ends[-1])
+    if order == 'row':
+        out.reshape(-1)[first:last] = _alternating(runs.starts - first, runs.ends - first,
+                                                   last - first)
+        return out
+    first_col, last_col = first // height, (last - 1) // height + 1
+    base = first_col * height
+    columns = _alternating(runs.starts - base, runs.ends - base,
+                           (last_col - first_col) * height).reshape(-1, height)
+    out[:, first_col:last_col] = columns.T
     return out
 
 

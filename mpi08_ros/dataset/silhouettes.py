@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from . import rle
-from ._text import decode_text, parse_ints, read_source_bytes, token_lines
+from ._text import parse_ints, read_source_bytes
 from .errors import DatasetWarning, SilhouetteError
+from .runstore import RunStore
 
 #: Images larger than this many pixels are refused (MPI08's are 1004 x 1004).
 MAX_PIXELS = 1 << 26
@@ -80,8 +81,7 @@ class Silhouettes:
         layouts: (N,) layout letter per frame (all equal unless detection fell
             back to per-frame).
         layout: the file's layout letter, or ``per-frame``.
-        values: all frames' runs concatenated, int32.
-        offsets: (N + 1,) int64 start of each frame's runs in ``values``.
+        runs: every frame's run-length stream (bounded memory, see RunStore).
         warnings: problems that did not stop reading.
     """
 
@@ -93,19 +93,18 @@ class Silhouettes:
     order: str
     layout: str
     layouts: tuple[str, ...]
-    values: np.ndarray
-    offsets: np.ndarray
+    runs: RunStore
     warnings: tuple[DatasetWarning, ...] = field(default=())
 
     @property
     def num_frames(self) -> int:
         """N, the number of frames."""
-        return int(self.offsets.shape[0] - 1)
+        return len(self.runs)
 
     def stream(self, frame: int) -> np.ndarray:
-        """The raw RLE stream of one frame (int32 view)."""
+        """The raw RLE stream of one frame (int32)."""
         self._check(frame)
-        return self.values[self.offsets[frame]:self.offsets[frame + 1]]
+        return self.runs.get(frame)
 
     def foreground_runs(self, frame: int) -> rle.Runs:
         """Foreground intervals of one frame in visiting order."""
@@ -164,6 +163,14 @@ def _as_stream(cell, frame: int, path: Path, limit: int) -> np.ndarray:
     return flat.astype(np.int64)
 
 
+try:  # ISA-L inflates 3-4x faster than zlib; the output is only counted here
+    from isal.isal_zlib import decompressobj as _inflater
+    from isal.isal_zlib import error as _InflateError
+except ImportError:  # pragma: no cover - isal is in requirements.txt
+    _inflater = zlib.decompressobj
+    _InflateError = zlib.error
+
+
 def _check_mat_v5(data: bytes, path: Path) -> None:
     """Walk a v5/v7 file's top-level elements before scipy reads it.
 
@@ -190,7 +197,7 @@ def _check_mat_v5(data: bytes, path: Path) -> None:
             raise SilhouetteError(path, f'truncated .mat: element at byte {position} declares '
                                   f'{nbytes} bytes, only {len(data) - start} follow')
         if mdtype == 15:  # miCOMPRESSED
-            inflater = zlib.decompressobj()
+            inflater = _inflater()
             pending = memoryview(data)[start:start + nbytes]
             try:
                 while True:
@@ -203,7 +210,7 @@ def _check_mat_v5(data: bytes, path: Path) -> None:
                     pending = inflater.unconsumed_tail
                     if inflater.eof or (not pending and not piece):
                         break
-            except zlib.error as exc:
+            except (zlib.error, _InflateError) as exc:
                 raise SilhouetteError(path, f'corrupt compressed data at byte {position}: '
                                       f'{exc}') from None
             position = start + nbytes
@@ -256,8 +263,22 @@ def _read_mat_v73(path: Path) -> dict:
                 raise SilhouetteError(path, 'frameRLE must be a cell array (object references)')
             if node.size > MAX_PIXELS:
                 raise SilhouetteError(path, f'frameRLE has {node.size} cells (refused)')
-            refs = node[()].reshape(-1)
-            cells = np.empty(refs.shape[0], dtype=object)
+            out[name] = _V73Cells(path)
+        return out
+
+
+class _V73Cells:
+    """frameRLE of a v7.3 file, read one referenced cell at a time."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __iter__(self):
+        import h5py
+
+        path = self.path
+        with h5py.File(path, 'r') as handle:
+            refs = handle['frameRLE'][()].reshape(-1)
             total = 0
             for frame, ref in enumerate(refs):
                 if not ref:
@@ -277,11 +298,9 @@ def _read_mat_v73(path: Path) -> dict:
                     raise SilhouetteError(path, f'frameRLE cells hold more than '
                                           f'{MAX_INFLATED_BYTES} bytes (refused)')
                 if target.attrs.get('MATLAB_empty', 0):
-                    cells[frame] = np.zeros(0)
+                    yield np.zeros(0)
                 else:
-                    cells[frame] = target[()]
-            out[name] = cells.reshape(1, -1)
-        return out
+                    yield target[()]
 
 
 def _check_dataset(node, name: str, path: Path) -> None:
@@ -291,29 +310,58 @@ def _check_dataset(node, name: str, path: Path) -> None:
         raise SilhouetteError(path, f'{name} is a virtual dataset mapping other files (refused)')
 
 
-def _cells_to_streams(raw: dict, path: Path, height: int, width: int) -> list[np.ndarray]:
-    cells = raw['frameRLE']
+def _cell_streams(raw: dict, path: Path, height: int, width: int):
+    """(None, stream) for each frame of a frameRLE cell array, one at a time; cells
+    already in memory (scipy) are released as they are converted."""
+    cells = raw.pop('frameRLE')
+    limit = 2 * height * width + 2
+    if isinstance(cells, _V73Cells):
+        for frame, cell in enumerate(cells):
+            yield None, _as_stream(cell, frame, path, limit)
+        return
     array = np.asarray(cells)
+    del cells
     if array.dtype != object:
         raise SilhouetteError(path, f'frameRLE must be a cell array, got {array.dtype} data of '
                               f'shape {array.shape}')
     if array.ndim > 2 or (array.ndim == 2 and min(array.shape) > 1):
         raise SilhouetteError(path, f'frameRLE must be a 1 x nframes cell array, got shape '
                               f'{array.shape}')
-    limit = 2 * height * width + 2
-    return [_as_stream(cell, frame, path, limit) for frame, cell in enumerate(array.reshape(-1))]
+    flat = array.reshape(-1)
+    for frame in range(flat.shape[0]):
+        stream = _as_stream(flat[frame], frame, path, limit)
+        flat[frame] = None  # the loaded cell is no longer needed
+        yield None, stream
 
 
-def _read_dat(data: bytes, path: Path) -> tuple[dict, list[tuple[int, np.ndarray]]]:
-    lines = token_lines(decode_text(data, path, SilhouetteError))
-    if not lines:
-        raise SilhouetteError(path, 'file is empty')
+def _dat_lines(path: Path):
+    """(line number, tokens) of a .dat file's non-blank lines, read one at a time."""
+    try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise SilhouetteError(path, 'is a directory, expected a file')
+        if size > MAX_FILE_BYTES:
+            raise SilhouetteError(path, f'is {size} bytes, over the {MAX_FILE_BYTES} byte limit')
+        stream = open(path, 'rb')
+    except OSError as exc:
+        from ._text import describe_os_error
+
+        raise SilhouetteError(path, describe_os_error(exc)) from None
+    with stream:
+        for number, raw in enumerate(stream, 1):
+            if b'\x00' in raw:
+                raise SilhouetteError(path, 'is not a text file (binary data)', line=number)
+            tokens = raw.decode('latin-1').split()
+            if tokens:
+                yield number, tokens
+
+
+def _parse_dat_header(lines, path: Path) -> tuple[dict, tuple[int, list[str]] | None]:
+    """Header key/value lines up to the first line of runs (which is returned)."""
     header: dict = {}
-    first_frame = 0
-    for index, (number, tokens) in enumerate(lines):
+    for number, tokens in lines:
         if not re.match(r'[A-Za-z_]', tokens[0]):
-            first_frame = index
-            break
+            return header, (number, tokens)
         key_parts: list[str] = []
         for token in tokens:
             bare = token.strip(':=')
@@ -336,12 +384,22 @@ def _read_dat(data: bytes, path: Path) -> tuple[dict, list[tuple[int, np.ndarray
         if key_parts:
             raise SilhouetteError(path, f'header key {" ".join(key_parts)!r} has no value',
                                   line=number)
-    else:
-        first_frame = len(lines)
-    frames = []
-    for number, tokens in lines[first_frame:]:
-        frames.append((number, parse_ints(tokens, path, number, SilhouetteError, 'run lengths')))
-    return header, frames
+    return header, None
+
+
+def _dat_streams(lines, first, path: Path, limit: int):
+    if first is not None:
+        lines = _chain_first(first, lines)
+    for number, tokens in lines:
+        if len(tokens) > limit:
+            raise SilhouetteError(path, f'{len(tokens)} run values, more than an image of this '
+                                  f'size can need ({limit})', line=number)
+        yield number, parse_ints(tokens, path, number, SilhouetteError, 'run lengths')
+
+
+def _chain_first(first, rest):
+    yield first
+    yield from rest
 
 
 def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'column',
@@ -366,27 +424,29 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
     if view is None:
         name = parse_silhouette_name(path.name)
         view = name.view if name else None
-    data = read_source_bytes(path, SilhouetteError, MAX_FILE_BYTES)
-    line_of: list[int] | None = None
+    streams = None
     if path.suffix.lower() == '.dat':
-        raw, frame_lines = _read_dat(data, path)
-        line_of = [number for number, _ in frame_lines]
-    elif data[:8] == b'\x89HDF\r\n\x1a\n' or data[512:520] == b'\x89HDF\r\n\x1a\n':
-        raw = _read_mat_v73(path)
-    elif len(data) >= 128 and data[124:126] in (b'\x00\x01', b'\x01\x00'):
-        raw = _read_mat_v5(data, path)
-    elif len(data) >= 128 and data[124:126] in (b'\x00\x02', b'\x02\x00'):
-        raw = _read_mat_v73(path)
+        lines = _dat_lines(path)
+        raw, first = _parse_dat_header(lines, path)
     else:
-        raise SilhouetteError(path, 'not a MATLAB v5/v7/v7.3 .mat file (unrecognised header)')
-    del data
+        data = read_source_bytes(path, SilhouetteError, MAX_FILE_BYTES)
+        if data[:8] == b'\x89HDF\r\n\x1a\n' or data[512:520] == b'\x89HDF\r\n\x1a\n':
+            del data
+            raw = _read_mat_v73(path)
+        elif len(data) >= 128 and data[124:126] in (b'\x00\x01', b'\x01\x00'):
+            raw = _read_mat_v5(data, path)
+            del data
+        elif len(data) >= 128 and data[124:126] in (b'\x00\x02', b'\x02\x00'):
+            del data
+            raw = _read_mat_v73(path)
+        else:
+            raise SilhouetteError(path, 'not a MATLAB v5/v7/v7.3 .mat file (unrecognised header)')
 
-    missing = [name for name in _FIELDS + (() if line_of is not None else ('frameRLE',))
-               if name not in raw]
+    is_dat = path.suffix.lower() == '.dat'
+    missing = [name for name in _FIELDS + (() if is_dat else ('frameRLE',)) if name not in raw]
     if missing:
-        found = sorted(raw)
         raise SilhouetteError(path, f'missing {", ".join(missing)} (found: '
-                              f'{", ".join(found) or "nothing"})')
+                              f'{", ".join(sorted(raw)) or "nothing"})')
     height = int(_scalar(raw['frameHeight'], 'frameHeight', path, True))
     width = int(_scalar(raw['frameWidth'], 'frameWidth', path, True))
     declared = int(_scalar(raw['nframes'], 'nframes', path, True))
@@ -394,28 +454,30 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
     if height * width > MAX_PIXELS:
         raise SilhouetteError(path, f'frameHeight x frameWidth = {height}x{width} exceeds the '
                               f'{MAX_PIXELS} pixel limit')
-
-    if line_of is None:
-        streams = _cells_to_streams(raw, path, height, width)
-        count_what = 'frameRLE has'
-        count_unit = 'cells'
+    if is_dat:
+        streams = _dat_streams(lines, first, path, 2 * height * width + 2)
+        count_what, count_unit = 'the file has', 'frame lines'
     else:
-        streams = [stream for _, stream in frame_lines]
-        count_what = 'the file has'
-        count_unit = 'frame lines'
-    if len(streams) != declared:
-        raise SilhouetteError(path, f'nframes is {declared} but {count_what} {len(streams)} '
+        streams = _cell_streams(raw, path, height, width)
+        count_what, count_unit = 'frameRLE has', 'cells'
+    result = _detect(path, view, height, width, rate, order, layout, streams)
+    if result.num_frames != declared:
+        raise SilhouetteError(path, f'nframes is {declared} but {count_what} {result.num_frames} '
                               f'{count_unit}')
-    return _detect(path, view, height, width, rate, order, layout, streams, line_of)
+    return result
 
 
 def _detect(path: Path, view: int | None, height: int, width: int, rate: float, order: str,
-            forced: str, streams: list[np.ndarray], line_of: list[int] | None) -> Silhouettes:
+            forced: str, streams) -> Silhouettes:
+    """Store each frame's runs and decide the layout from all of them.
+
+    ``streams`` yields (line number or None, stream) one frame at a time.
+    """
     total = height * width
     warnings: list[DatasetWarning] = []
-    fits = []
-    for frame, stream in enumerate(streams):
-        line = line_of[frame] if line_of else None
+    fits: list[frozenset] = []
+    store = RunStore()
+    for frame, (line, stream) in enumerate(streams):
         candidates = rle.fitting_layouts(stream, total)
         if forced != 'auto':
             if forced not in candidates:
@@ -427,26 +489,23 @@ def _detect(path: Path, view: int | None, height: int, width: int, rate: float, 
             raise SilhouetteError(path, 'no RLE layout fits: '
                                   f'{rle.describe_sums(stream, total, height, width)}',
                                   line=line, frame=frame)
-        fits.append(set(candidates))
-    common = set.intersection(*fits) if fits else {'A'}
+        fits.append(frozenset(candidates))
+        store.append(stream)
+    store.finish()
+    common = frozenset.intersection(*fits) if fits else frozenset({'A'})
     if common:
-        layout = rle.choose_layout(common)
-        layouts = (layout,) * len(streams)
+        layout = rle.choose_layout(set(common))
+        layouts = (layout,) * len(fits)
     else:
-        layouts = tuple(rle.choose_layout(candidates) for candidates in fits)
+        layouts = tuple(rle.choose_layout(set(candidates)) for candidates in fits)
         counts = {name: layouts.count(name) for name in rle.LAYOUTS if name in layouts}
         layout = 'per-frame'
         warnings.append(DatasetWarning(
             path, 'frames fit no single RLE layout; detected per frame (' +
             ', '.join(f'{name}: {count} frames' for name, count in counts.items()) + ')'))
-    lengths = np.array([stream.shape[0] for stream in streams], dtype=np.int64)
-    offsets = np.zeros(len(streams) + 1, dtype=np.int64)
-    np.cumsum(lengths, out=offsets[1:])
-    values = (np.concatenate(streams).astype(np.int32) if streams
-              else np.zeros(0, dtype=np.int32))
     return Silhouettes(path=path, view=view, height=height, width=width, sampling_rate=rate,
-                       order=order, layout=layout, layouts=layouts, values=values,
-                       offsets=offsets, warnings=tuple(warnings))
+                       order=order, layout=layout, layouts=layouts, runs=store,
+                       warnings=tuple(warnings))
 
 
 __all__ = ['Silhouettes', 'SilhouetteName', 'parse_silhouette_name', 'read_silhouettes']

@@ -12,6 +12,7 @@ so what is recorded equals what went on the wire.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,21 +167,37 @@ class TakeStream:
     def frame_messages(self, index: int, stamp_ns: int) -> list[tuple[int, bytes]]:
         """(topic index, CDR bytes) of every per-frame message of frame ``index``:
         the IMUs in sensor order, then camera_info and silhouette per view."""
+        out: list = []
+
+        def reserve(topic: int, length: int) -> memoryview:
+            buffer = bytearray(length)
+            out.append((topic, buffer))
+            return memoryview(buffer)
+
+        self.write_frame(index, stamp_ns, lambda topic, data: out.append((topic, data)), reserve)
+        return [(topic, data if isinstance(data, bytes) else bytes(data)) for topic, data in out]
+
+    def write_frame(self, index: int, stamp_ns: int,
+                    write: Callable[[int, bytes], None],
+                    reserve: Callable[[int, int], memoryview]) -> None:
+        """Emit frame ``index`` in order: small messages through ``write(topic,
+        bytes)``, each silhouette into the buffer ``reserve(topic, length)``
+        returns (e.g. space in an MCAP chunk), so 1 MB masks are written once."""
         sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-        out: list[tuple[int, bytes]] = []
         quaternions = self._quaternions[index]
         for (topic, template, offset), (w, x, y, z) in zip(self._imus, quaternions.tolist()):
             cdr.STAMP.pack_into(template, cdr.STAMP_OFFSET, sec, nanosec)
             _IMU_ORIENTATION.pack_into(template, offset, x, y, z, w)  # (w,x,y,z) -> ROS x,y,z,w
-            out.append((topic, bytes(template)))
+            write(topic, bytes(template))
         for view, info_topic, info, image_topic, prefix, height, width in self._views:
             cdr.STAMP.pack_into(info, cdr.STAMP_OFFSET, sec, nanosec)
-            out.append((info_topic, bytes(info)))
-            buffer = bytearray(_wire_length(len(prefix) + height * width))
-            buffer[:len(prefix)] = prefix
-            cdr.STAMP.pack_into(buffer, cdr.STAMP_OFFSET, sec, nanosec)
-            pixels = np.frombuffer(buffer, dtype=np.uint8, count=height * width,
-                                   offset=len(prefix)).reshape(height, width)
-            self.take.mask(view, index, out=pixels)
-            out.append((image_topic, bytes(buffer)))
-        return out
+            write(info_topic, bytes(info))
+            pixels = height * width
+            with reserve(image_topic, _wire_length(len(prefix) + pixels)) as buffer:
+                buffer[:len(prefix)] = prefix
+                cdr.STAMP.pack_into(buffer, cdr.STAMP_OFFSET, sec, nanosec)
+                buffer[len(prefix) + pixels:] = bytes(len(buffer) - len(prefix) - pixels)
+                mask = np.frombuffer(buffer, dtype=np.uint8, count=pixels,
+                                     offset=len(prefix)).reshape(height, width)
+                self.take.mask(view, index, out=mask)
+                del mask  # release the buffer before the memoryview is released

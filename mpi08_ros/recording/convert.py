@@ -93,8 +93,10 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
             recorder.write(topic, data, origin)
         for done, index in enumerate(range(start, end + 1), 1):
             stamp = frame_stamp_ns(origin, index, start, take.fps)
-            for topic, data in stream.frame_messages(index, stamp):
-                recorder.write(topic, data, stamp)
+            # Silhouettes are decoded straight into the MCAP chunk: written once.
+            stream.write_frame(index, stamp,
+                               lambda topic, data: recorder.write(topic, data, stamp),
+                               lambda topic, length: recorder.reserve(topic, length, stamp))
             if progress is not None:
                 progress(done)
         return recorder.finish()

@@ -2,12 +2,14 @@
 
 Records are encoded with the ``mcap`` library's record classes, except the two
 on the hot path -- Message records and the Chunk record's header -- which are
-packed here straight into the chunk buffer (one copy of each message's bytes).
-Finished chunks go to a single background thread that compresses them (zstd
-and lz4 release the GIL), optionally checksums them, and writes them in order,
-followed by their message indexes. The summary section (schemas, channels,
-statistics, chunk/attachment/metadata indexes, summary offsets) and footer are
-written by :meth:`McapWriter.finish`.
+packed here straight into a preallocated, recycled chunk buffer; a caller can
+even reserve a message's payload in the chunk and fill it in place
+(:meth:`McapWriter.reserve`), so an image is written once. Finished chunks go to
+a single background thread that compresses them (zstd and lz4 release the
+GIL), checksums them (with ISA-L's crc32 where installed: about 15x faster than
+zlib's) and writes them in order, followed by their message indexes. The
+summary section (schemas, channels, statistics, chunk/attachment/metadata
+indexes, summary offsets) and footer are written by :meth:`McapWriter.finish`.
 """
 
 from __future__ import annotations
@@ -17,9 +19,9 @@ import struct
 import threading
 import zlib
 from collections import defaultdict
-from dataclasses import dataclass, field
 from typing import IO
 
+import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -30,13 +32,17 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    MessageIndex,
     Metadata,
     MetadataIndex,
     Schema,
     Statistics,
     SummaryOffset,
 )
+
+try:  # ISA-L: the same CRC-32 as zlib, SIMD-accelerated
+    from isal.isal_zlib import crc32
+except ImportError:  # pragma: no cover - isal is in requirements.txt
+    from zlib import crc32
 
 MAGIC = b'\x89MCAP0\r\n'
 COMPRESSIONS = ('zstd', 'lz4', 'none')
@@ -48,21 +54,46 @@ class WriterError(RuntimeError):
     """Writing the MCAP file failed (e.g. the disk is full); the cause is chained."""
 
 
-@dataclass
 class _Chunk:
-    data: bytearray = field(default_factory=bytearray)
-    start: int = 0
-    end: int = 0
-    count: int = 0
-    indexes: dict[int, list[tuple[int, int]]] = field(default_factory=lambda: defaultdict(list))
+    """A chunk being filled: a fixed-capacity buffer and its message index."""
+
+    __slots__ = ('data', 'size', 'start', 'end', 'count', 'indexes')
+
+    def __init__(self, data: bytearray) -> None:
+        self.data = data
+        self.size = 0
+        self.start = 0
+        self.end = 0
+        self.count = 0
+        self.indexes: dict[int, list[tuple[int, int]]] = defaultdict(list)
+
+
+def zstd_parameters(level: int):
+    """zstd parameters for a level; for the fast levels (<= 1) a 128 KB window and a
+    1024-entry hash table, which compress MPI08 masks (long zero runs, rows of
+    1004 bytes) to the same size as level 1's defaults about a third faster
+    (``make bench`` measures it)."""
+    import zstandard
+
+    if level > 1:
+        return zstandard.ZstdCompressionParameters.from_level(level)
+    return zstandard.ZstdCompressionParameters.from_level(level, window_log=17, hash_log=10)
 
 
 def _compressor(compression: str, zstd_level: int):
+    """A compress(buffer) -> bytes function, safe to call from several threads."""
     if compression == 'zstd':
         import zstandard
 
-        context = zstandard.ZstdCompressor(level=zstd_level)
-        return context.compress
+        local = threading.local()  # a ZstdCompressor must not be shared between threads
+
+        def compress_zstd(data) -> bytes:
+            context = getattr(local, 'context', None)
+            if context is None:
+                context = local.context = zstandard.ZstdCompressor(
+                    compression_params=zstd_parameters(zstd_level))
+            return context.compress(data)
+        return compress_zstd
     if compression == 'lz4':
         import lz4.frame
 
@@ -70,6 +101,13 @@ def _compressor(compression: str, zstd_level: int):
     if compression == 'none':
         return None
     raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, not {compression!r}')
+
+
+def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+    """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once."""
+    entries = np.asarray(records, dtype='<u8').tobytes()
+    return struct.pack('<BQHI', Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), channel_id,
+                       len(entries)) + entries
 
 
 class McapWriter:
@@ -94,7 +132,11 @@ class McapWriter:
         self._chunk_size = chunk_size
         self._chunk_crc = chunk_crc
         self._offset = 0
-        self._chunk = _Chunk()
+        # Chunk buffers are recycled once written: no reallocation and no fresh
+        # (page-faulting) memory per chunk.
+        self._capacity = chunk_size + (2 << 20)
+        self._free_buffers: queue.SimpleQueue = queue.SimpleQueue()
+        self._chunk = self._new_chunk(0)
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
         self._chunk_indexes: list[ChunkIndex] = []
@@ -109,6 +151,8 @@ class McapWriter:
         self._thread: threading.Thread | None = None
         self._finished = False
         if background:
+            # One thread compresses (zstd and lz4 release the GIL) and writes in order;
+            # measured: a second compressor thread only adds contention on 2 cores.
             self._queue = queue.Queue(maxsize=4)  # bounds memory to a few chunks
             self._thread = threading.Thread(target=self._work, name='mcap-writer', daemon=True)
             self._thread.start()
@@ -158,28 +202,47 @@ class McapWriter:
         data = builder.end()
         return self._write(data), len(data)
 
-    def _write_chunk(self, chunk: _Chunk) -> None:
-        data = chunk.data
+    def _new_chunk(self, needed: int) -> _Chunk:
+        if needed > self._capacity:
+            return _Chunk(bytearray(needed))  # one oversized message: its own buffer
+        try:
+            return _Chunk(self._free_buffers.get_nowait())
+        except queue.Empty:
+            return _Chunk(bytearray(self._capacity))
+
+    def _pack_chunk(self, chunk: _Chunk) -> tuple[bytes | memoryview, int]:
+        """(compressed records, CRC of the uncompressed records) of a chunk."""
+        data = memoryview(chunk.data)[:chunk.size]
         compressed = self._compress(data) if self._compress else data
-        crc = zlib.crc32(data) if self._chunk_crc else 0
+        return compressed, (crc32(data) if self._chunk_crc else 0)
+
+    def _write_chunk(self, chunk: _Chunk) -> None:
+        compressed, crc = self._pack_chunk(chunk)
+        self._write_packed_chunk(chunk, compressed, crc)
+        del compressed
+        if len(chunk.data) == self._capacity:
+            self._free_buffers.put(chunk.data)
+
+    def _write_packed_chunk(self, chunk: _Chunk, compressed, crc: int) -> None:
+        data = chunk.data
         compression = '' if self._compression == 'none' else self._compression
         name = compression.encode()
         body_length = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
         head = struct.pack(f'<BQQQQII{len(name)}sQ', Opcode.CHUNK, body_length, chunk.start,
-                           chunk.end, len(data), crc, len(name), name, len(compressed))
+                           chunk.end, chunk.size, crc, len(name), name, len(compressed))
         start = self._write(head)
         self._write(compressed)
         chunk_length = self._offset - start
         index_start = self._offset
         offsets = {}
         for channel_id, records in chunk.indexes.items():
-            offsets[channel_id], _ = self._write_record(MessageIndex(channel_id, records))
+            offsets[channel_id] = self._write(_message_index(channel_id, records))
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=chunk.start, message_end_time=chunk.end,
             chunk_start_offset=start, chunk_length=chunk_length,
             message_index_offsets=offsets, message_index_length=self._offset - index_start,
             compression=compression, compressed_size=len(compressed),
-            uncompressed_size=len(data)))
+            uncompressed_size=chunk.size))
 
     # --- the caller's side ---------------------------------------------------------
 
@@ -204,19 +267,28 @@ class McapWriter:
         self._submit(lambda: self._write_record(channel))
         return channel.id
 
-    def add_message(self, channel_id: int, log_time: int, publish_time: int, data,
-                    sequence: int = 0) -> None:
-        """Append a message to the current chunk (closed when it exceeds chunk_size)."""
+    def reserve(self, channel_id: int, log_time: int, publish_time: int, length: int,
+                sequence: int = 0) -> memoryview:
+        """Add a message of ``length`` bytes and return its payload, to be filled in
+        place before the next call on this writer."""
+        needed = _MESSAGE.size + length
         chunk = self._chunk
+        if chunk.count and (chunk.size >= self._chunk_size or
+                            chunk.size + needed > len(chunk.data)):
+            self.flush_chunk()
+            chunk = self._chunk
         if chunk.count == 0:
+            if needed > len(chunk.data):
+                chunk = self._chunk = self._new_chunk(needed)
             chunk.start = chunk.end = log_time
         else:
             chunk.start = min(chunk.start, log_time)
             chunk.end = max(chunk.end, log_time)
-        chunk.indexes[channel_id].append((log_time, len(chunk.data)))
-        chunk.data += _MESSAGE.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id,
-                                    sequence, log_time, publish_time)
-        chunk.data += data
+        position = chunk.size
+        chunk.indexes[channel_id].append((log_time, position))
+        _MESSAGE.pack_into(chunk.data, position, Opcode.MESSAGE, _MESSAGE_FIXED + length,
+                           channel_id, sequence, log_time, publish_time)
+        chunk.size = position + needed
         chunk.count += 1
         if self._message_count == 0:
             self._start = self._end = log_time
@@ -225,15 +297,20 @@ class McapWriter:
             self._end = max(self._end, log_time)
         self._message_count += 1
         self._counts[channel_id] += 1
-        if len(chunk.data) >= self._chunk_size:
-            self.flush_chunk()
+        return memoryview(chunk.data)[position + _MESSAGE.size:chunk.size]
+
+    def add_message(self, channel_id: int, log_time: int, publish_time: int, data,
+                    sequence: int = 0) -> None:
+        """Append a message to the current chunk."""
+        with self.reserve(channel_id, log_time, publish_time, len(data), sequence) as payload:
+            payload[:] = data
 
     def flush_chunk(self) -> None:
         """Close the current chunk and hand it to the writer thread."""
         chunk = self._chunk
         if chunk.count == 0:
             return
-        self._chunk = _Chunk()
+        self._chunk = self._new_chunk(0)
         self._submit(lambda: self._write_chunk(chunk))
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:

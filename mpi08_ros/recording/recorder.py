@@ -153,6 +153,13 @@ class TakeRecorder:
         self._writer.add_message(self._channels[topic_index], log_time,
                                  log_time if publish_time is None else publish_time, data)
 
+    def reserve(self, topic_index: int, length: int, log_time: int,
+                publish_time: int | None = None) -> memoryview:
+        """Record a message of ``length`` bytes, filled in place by the caller
+        (before the next call on this recorder)."""
+        return self._writer.reserve(self._channels[topic_index], log_time,
+                                    log_time if publish_time is None else publish_time, length)
+
     @property
     def message_count(self) -> int:
         """Messages recorded so far."""
