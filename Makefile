@@ -43,3 +43,7 @@ clean:
 
 bench: $(DEV_STAMP)
 	$(PY) bench/bench.py
+
+# The long fuzzing run: 100 000 examples per parser (about 15 minutes here).
+fuzz: $(DEV_STAMP)
+	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest test/test_fuzz.py -q -p no:cacheprovider

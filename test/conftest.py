@@ -7,6 +7,15 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+settings.register_profile('default', max_examples=150, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile('fuzz', max_examples=100_000, deadline=None,
+                          suppress_health_check=list(HealthCheck))
+settings.register_profile('fuzz-quick', max_examples=5_000, deadline=None,
+                          suppress_health_check=list(HealthCheck))
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'default'))
 
 # Tests talk to their node processes over DDS on this machine only.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

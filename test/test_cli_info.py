@@ -41,9 +41,11 @@ def test_root_with_several_takes_lists_them(make_take, tmp_path, capsys):
     make_take(actor='ab').rename(root)
     second = make_take(actor='br')
     (second / 'Silhouettes').rename(root / 'br_silhouettes')
-    assert info.run(info.parser().parse_args([str(root)])) == 0
-    out = capsys.readouterr().out
-    assert 'ab_walk_01' in out and 'br_walk_01' in out and '--take' in out
+    assert info.run(info.parser().parse_args([str(root)])) == 1
+    captured = capsys.readouterr()
+    assert '  ab_walk_01\n  br_walk_01' in captured.out
+    assert 'holds 2 takes' in captured.err and '--take' in captured.err
+    assert info.run(info.parser().parse_args([str(root), '--take', 'ab_walk_01'])) == 0
 
 
 def run_info(*args):

@@ -204,3 +204,37 @@ def test_decompression_bomb_is_refused_before_scipy(tmp_path, monkeypatch):
     monkeypatch.setattr(module, 'MAX_INFLATED_BYTES', 100_000)
     with pytest.raises(SilhouetteError, match='inflate to more than 100000 bytes'):
         read_silhouettes(path)
+
+
+def test_v73_links_and_external_storage_are_not_followed(tmp_path):
+    import h5py
+
+    outside = tmp_path / 'outside.h5'
+    with h5py.File(outside, 'w') as handle:
+        handle['frameRLE'] = np.zeros((1, 1))
+    path = tmp_path / 'MPI_xx_seq_01_40_00.mat'
+    writers.write_silhouettes_mat(path, [np.array([63])], 9, 7, 40.0, version='7.3')
+    with h5py.File(path, 'r+') as handle:
+        del handle['frameRLE']
+        handle['frameRLE'] = h5py.ExternalLink(str(outside), 'frameRLE')
+    with pytest.raises(SilhouetteError, match='frameRLE is a link .*ExternalLink.*not followed'):
+        read_silhouettes(path)
+    with h5py.File(path, 'r+') as handle:
+        del handle['frameRLE']
+        handle.create_dataset('frameRLE', shape=(1, 1), dtype='f8',
+                              external=[(str(outside), 0, 8)])
+    with pytest.raises(SilhouetteError, match='external file'):
+        read_silhouettes(path)
+
+
+def test_matlab_objects_in_cells_are_refused(tmp_path):
+    import scipy.io
+
+    cells = np.empty((1, 1), dtype=object)
+    cells[0, 0] = np.empty((1, 1), dtype=object)  # a nested cell instead of numbers
+    cells[0, 0][0, 0] = np.array([[63.0]])
+    path = tmp_path / 'MPI_xx_seq_01_40_00.mat'
+    scipy.io.savemat(path, {'frameHeight': 9.0, 'frameWidth': 7.0, 'nframes': 1.0,
+                            'samplingRate': 40.0, 'frameRLE': cells})
+    with pytest.raises(SilhouetteError, match='frame 0: frameRLE cell holds a nested cell'):
+        read_silhouettes(path)

@@ -39,6 +39,13 @@ def run_main(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace]
     except (DatasetError, CommandError, ValueError) as exc:
         print_error(exc)
         return EXIT_ERROR
+    except RuntimeError as exc:
+        from ..recording.mcap_writer import WriterError
+
+        if not isinstance(exc, WriterError):
+            raise
+        print_error(exc)
+        return EXIT_ERROR
     except OSError as exc:
         print_error(f'{exc.filename or ""}: {exc.strerror or exc}'.lstrip(': '))
         return EXIT_ERROR

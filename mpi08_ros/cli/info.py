@@ -1,7 +1,8 @@
 """``info TAKE_DIR [--take T] [--json]``: what a take holds, and whether it is valid.
 
-Exit 0 when the take is valid (or, at a database root without ``--take``, after
-listing the takes found), 1 when it is not, 2 on usage errors.
+Exit 0 when the take is valid, 1 when it is not, 2 on usage errors. At a
+database root without ``--take`` it lists the takes found (stdout) and exits 1
+with the reason on stderr: there is no single take to validate yet.
 """
 
 from __future__ import annotations
@@ -10,7 +11,15 @@ import argparse
 import json
 import sys
 
-from ._common import EXIT_OK, add_take_arguments, open_take_from_args, print_warnings, run_main
+from ._common import (
+    EXIT_ERROR,
+    EXIT_OK,
+    add_take_arguments,
+    open_take_from_args,
+    print_error,
+    print_warnings,
+    run_main,
+)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -114,8 +123,9 @@ def run(args: argparse.Namespace) -> int:
                 print(f'{len(takes)} takes under {args.take_dir}:')
                 for take_id in takes:
                     print(f'  {take_id}')
-                print('choose one with --take <actor>_<seq>_<take>')
-            return EXIT_OK
+            print_error(f'{args.take_dir} holds {len(takes)} takes: {", ".join(takes)}; choose '
+                        f'one with --take <actor>_<seq>_<take>')
+            return EXIT_ERROR
     take = open_take_from_args(args)
     print_warnings(take.warnings)
     info = summary(take)

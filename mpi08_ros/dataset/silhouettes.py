@@ -29,8 +29,11 @@ from .runstore import RunStore
 MAX_PIXELS = 1 << 26
 #: A .mat or .dat silhouette file larger than this is refused.
 MAX_FILE_BYTES = 1 << 30
-#: Compressed .mat variables may not inflate beyond this many bytes in total.
-MAX_INFLATED_BYTES = 1 << 29
+#: Compressed .mat variables may not inflate beyond this many bytes in total
+#: (a long real take's frameRLE is about 16 MB).
+MAX_INFLATED_BYTES = 1 << 27
+#: Bytes a MATLAB v5 cell (a full matrix element) takes at least.
+_MIN_CELL_BYTES = 40
 #: Variables of a silhouette file, with the spellings accepted in .dat headers.
 _FIELDS = ('frameHeight', 'frameWidth', 'nframes', 'samplingRate')
 _DAT_KEYS = {
@@ -171,11 +174,12 @@ except ImportError:  # pragma: no cover - isal is in requirements.txt
     _InflateError = zlib.error
 
 
-def _check_mat_v5(data: bytes, path: Path) -> None:
+def _check_mat_v5(data: bytes, path: Path) -> int:
     """Walk a v5/v7 file's top-level elements before scipy reads it.
 
     Declared sizes must fit in the file, and compressed elements are inflated
     here (without keeping the output) to bound what scipy will allocate.
+    Returns the number of bytes of variable data (inflated where compressed).
     """
     if len(data) < 128:
         raise SilhouetteError(path, 'not a MATLAB file (shorter than the 128-byte header)')
@@ -215,7 +219,31 @@ def _check_mat_v5(data: bytes, path: Path) -> None:
                                       f'{exc}') from None
             position = start + nbytes
         else:
+            inflated_total += nbytes
             position = start + nbytes + (-nbytes % 8)
+    return inflated_total
+
+
+def _check_shapes(data: bytes, path: Path, available: int) -> None:
+    """Refuse variables whose declared dimensions the file's data cannot hold
+    (scipy would allocate an array of that size before noticing)."""
+    import io
+
+    import scipy.io
+
+    try:
+        listing = scipy.io.whosmat(io.BytesIO(data))
+    except Exception as exc:  # scipy raises many types for corrupt input; translate all
+        raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
+                              f'{exc}') from None
+    for name, shape, kind in listing:
+        count = int(np.prod(shape, dtype=np.float64)) if len(shape) else 1
+        bound = available // _MIN_CELL_BYTES if kind in ('cell', 'struct', 'object') \
+            else available
+        if count > max(bound, 1):
+            raise SilhouetteError(path, f'{name} declares {"x".join(map(str, shape))} '
+                                  f'elements, more than the file\'s {available} bytes of data '
+                                  f'can hold (refused)')
 
 
 def _read_mat_v5(data: bytes, path: Path) -> dict:
@@ -223,7 +251,7 @@ def _read_mat_v5(data: bytes, path: Path) -> dict:
 
     import scipy.io
 
-    _check_mat_v5(data, path)
+    _check_shapes(data, path, _check_mat_v5(data, path))
     try:
         contents = scipy.io.loadmat(io.BytesIO(data), variable_names=list(_FIELDS) + ['frameRLE'],
                                     squeeze_me=False, struct_as_record=True,
@@ -234,13 +262,31 @@ def _read_mat_v5(data: bytes, path: Path) -> dict:
     return {key: value for key, value in contents.items() if not key.startswith('__')}
 
 
+def _hdf5_errors(path: Path, frame: int | None = None):
+    """Translate whatever h5py raises on a damaged file into a SilhouetteError."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def guard():
+        try:
+            yield
+        except SilhouetteError:
+            raise
+        except Exception as exc:  # h5py raises OSError, RuntimeError, KeyError, ValueError...
+            raise SilhouetteError(path, f'not a readable MATLAB v7.3 (HDF5) file: '
+                                  f'{type(exc).__name__}: {exc}', frame=frame) from None
+    return guard()
+
+
 def _read_mat_v73(path: Path) -> dict:
+    with _hdf5_errors(path):
+        return _read_mat_v73_unguarded(path)
+
+
+def _read_mat_v73_unguarded(path: Path) -> dict:
     import h5py
 
-    try:
-        handle = h5py.File(path, 'r')
-    except OSError as exc:
-        raise SilhouetteError(path, f'not a readable MATLAB v7.3 (HDF5) file: {exc}') from None
+    handle = h5py.File(path, 'r')
     with handle:
         out: dict = {}
         for name in list(_FIELDS) + ['frameRLE']:
@@ -274,6 +320,10 @@ class _V73Cells:
         self.path = path
 
     def __iter__(self):
+        with _hdf5_errors(self.path):
+            yield from self._cells()
+
+    def _cells(self):
         import h5py
 
         path = self.path

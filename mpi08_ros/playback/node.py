@@ -289,8 +289,11 @@ class PlaybackNode(Node):
             if self._record_error is None:
                 try:
                     self._recorder.write(*item)
-                except BaseException as exc:  # reported once, at the end
+                except Exception as exc:  # recording was asked for: its failure stops playback
                     self._record_error = exc
+                    self.get_logger().error(f'recording failed, stopping: {exc}')
+                    self._stop.set()
+                    self._wake.set()
 
     def _publish(self, topic: int, data: bytes) -> None:
         self._publishers[topic].publish(data)
@@ -436,16 +439,18 @@ class PlaybackNode(Node):
         if self._recorder is not None and self._record_queue is not None:
             self._record_queue.put(None)
             self._recording.join()
-            try:
-                if self._record_error is not None:
-                    raise self._record_error
-                summary = self._recorder.finish()
-                self.get_logger().info(f'recorded {summary.messages} messages '
-                                       f'({summary.bytes} bytes) to {summary.path}')
-            except Exception as exc:  # noqa: BLE001
+            if self._record_error is not None:  # already logged when it happened
                 self._recorder.abort()
-                self.get_logger().error(f'recording to {self.config.record} failed: {exc}')
                 self.exit_code = 1
+            else:
+                try:
+                    summary = self._recorder.finish()  # may fail too (e.g. disk full)
+                    self.get_logger().info(f'recorded {summary.messages} messages '
+                                           f'({summary.bytes} bytes) to {summary.path}')
+                except Exception as exc:  # noqa: BLE001 - one line, exit 1
+                    self._recorder.abort()
+                    self.get_logger().error(f'recording failed: {exc}')
+                    self.exit_code = 1
             self._recorder = None
         return self.exit_code
 

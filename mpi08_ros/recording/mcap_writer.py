@@ -121,12 +121,14 @@ class McapWriter:
         chunk_crc: compute each chunk's uncompressed CRC32 (0 = not computed is
             allowed by the format and skips a pass over every byte).
         background: compress and write on a background thread.
+        name: what to call the file in error messages.
     """
 
     def __init__(self, stream: IO[bytes], *, compression: str = 'zstd',
                  chunk_size: int = 4 << 20, zstd_level: int = 1, chunk_crc: bool = True,
-                 background: bool = True) -> None:
+                 background: bool = True, name: str = 'the MCAP file') -> None:
         self._stream = stream
+        self._name = name
         self._compression = compression
         self._compress = _compressor(compression, zstd_level)
         self._chunk_size = chunk_size
@@ -179,7 +181,7 @@ class McapWriter:
             try:
                 job()
             except OSError as exc:
-                raise WriterError(f'writing the MCAP file failed: {exc}') from exc
+                raise self._failure(exc) from exc
         else:
             self._queue.put(job)
 
@@ -187,8 +189,16 @@ class McapWriter:
         if self._error is not None:
             error, self._error = self._error, None
             if isinstance(error, OSError):
-                raise WriterError(f'writing the MCAP file failed: {error}') from error
+                raise self._failure(error) from error
             raise error
+
+    def _failure(self, error: OSError) -> WriterError:
+        import errno
+
+        reason = error.strerror or str(error)
+        if error.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+            reason += ' (the disk is full or a file size limit was reached)'
+        return WriterError(f'writing {self._name} failed: {reason}')
 
     def _write(self, data) -> int:
         offset = self._offset
@@ -374,7 +384,7 @@ class McapWriter:
         try:
             self._write_summary()
         except OSError as exc:
-            raise WriterError(f'writing the MCAP file failed: {exc}') from exc
+            raise self._failure(exc) from exc
 
     def close(self) -> None:
         """Stop the background thread without writing a summary (after a failure)."""

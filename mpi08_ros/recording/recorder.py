@@ -119,13 +119,19 @@ class TakeRecorder:
         self.topics = topics
         if self.out_path.is_dir():
             raise WriterError(f'{self.out_path} is a directory')
+        if not self.out_path.parent.is_dir():
+            raise WriterError(f'cannot write {self.out_path}: the directory '
+                              f'{self.out_path.parent} does not exist')
         # A stale temporary file from an interrupted run is replaced.
-        self._file = open(self.temp_path, 'wb')
+        try:
+            self._file = open(self.temp_path, 'wb')
+        except OSError as exc:
+            raise WriterError(f'cannot write {self.out_path}: {exc.strerror or exc}') from None
         self._closed = False
         try:
             self._writer = McapWriter(self._file, compression=compression, chunk_crc=chunk_crc,
                                       zstd_level=zstd_level, chunk_size=chunk_size,
-                                      background=background)
+                                      background=background, name=str(self.out_path))
             import mcap
 
             self._writer.start('ros2', f'mpi08_ros {__version__}; mcap-python '
@@ -177,11 +183,15 @@ class TakeRecorder:
                 records, start_ns=start, end_ns=end, message_count=self._writer.message_count,
                 file_name=self.out_path.name)})
             self._writer.finish()
-            self._file.flush()
-            os.fsync(self._file.fileno())
-            self._file.close()
-            self._closed = True
-            os.replace(self.temp_path, self.out_path)
+            try:
+                self._file.flush()
+                os.fsync(self._file.fileno())
+                self._file.close()
+                self._closed = True
+                os.replace(self.temp_path, self.out_path)
+            except OSError as exc:
+                raise WriterError(f'writing {self.out_path} failed: {exc.strerror or exc}') \
+                    from exc
         except BaseException:
             self.abort()
             raise

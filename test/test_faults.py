@@ -1,0 +1,228 @@
+"""Faults: killed and full-disk conversions, slow and many subscribers, other hosts."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from mpi08_ros.demo.synthetic import small_options, write_demo_take
+
+from ros_helpers import BIN, NODE, Listener, NodeProcess
+
+REPO = Path(__file__).resolve().parents[1]
+SUBSCRIBER = REPO / 'bench' / 'subscriber.py'
+SUMMARY = re.compile(r'played (\d+) frames: .*lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms')
+
+
+def file_size_limit(size: int):
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, size))
+    return limit
+
+
+@pytest.fixture(scope='module')
+def long_take(tmp_path_factory):
+    return write_demo_take(tmp_path_factory.mktemp('long'), small_options(
+        frames=300, width=320, height=240))
+
+
+def test_sigkill_during_convert_leaves_the_destination_untouched(long_take, tmp_path):
+    out = tmp_path / 'take.mcap'
+    out.write_bytes(b'the previous conversion')
+    partial = out.with_name('take.mcap.partial')
+    process = subprocess.Popen([str(BIN / 'convert'), str(long_take), '-o', str(out), '--quiet'])
+    deadline = time.monotonic() + 30
+    while not (partial.exists() and partial.stat().st_size > 10_000):
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.005)
+    process.kill()
+    process.wait(10)
+    assert out.read_bytes() == b'the previous conversion'
+    assert partial.exists()  # obviously a temporary file, and the same name next time
+    rerun = subprocess.run([str(BIN / 'convert'), str(long_take), '-o', str(out), '--quiet'],
+                           timeout=120)
+    assert rerun.returncode == 0
+    assert not partial.exists()
+    with open(out, 'rb') as stream:
+        assert make_reader(stream).get_summary().statistics.message_count > 300
+
+
+def test_disk_full_during_convert(long_take, tmp_path):
+    out = tmp_path / 'full.mcap'
+    result = subprocess.run([str(BIN / 'convert'), str(long_take), '-o', str(out)],
+                            preexec_fn=file_size_limit(300_000), capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 1
+    assert result.stderr.strip() == (f'error: writing {out} failed: File too large (the disk is '
+                                     f'full or a file size limit was reached)')
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.ros
+def test_disk_full_during_recording(long_take, tmp_path, ros_env):
+    out = tmp_path / 'rec' / 'live.mcap'
+    out.parent.mkdir()
+    process = subprocess.Popen([str(BIN / 'playback'), '--ros-args', '-p',
+                                f'take_dir:={long_take}', '-p', f'record:={out}', '-p',
+                                'rate:=4.0'], env=ros_env, preexec_fn=file_size_limit(500_000),
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log, _ = process.communicate(timeout=120)
+    assert process.returncode == 1, log
+    assert f'recording failed, stopping: writing {out} failed: File too large' in log
+    assert 'Traceback' not in log
+    assert list(out.parent.iterdir()) == []
+
+
+def subscriber(env, take_dir, frames, *topics):
+    process = subprocess.Popen([sys.executable, str(SUBSCRIBER), str(take_dir), str(frames),
+                                *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               env=env, text=True)
+    assert json.loads(process.stdout.readline())['ready']
+    return process
+
+
+def report(process, timeout=60) -> dict:
+    out, _ = process.communicate(timeout=timeout)
+    return json.loads(out.strip().splitlines()[-1])
+
+
+STUCK = '''
+import sys, time, rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image
+rclpy.init()
+node = Node('stuck_subscriber')
+node.create_subscription(Image, sys.argv[1], lambda m: None,
+                         QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE))
+print('ready', flush=True)
+time.sleep(120)  # matched, never takes a message
+'''
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_slow_or_frozen_subscriber_does_not_stall_the_others(ros_env, tmp_path):
+    frames = 240  # 6 s
+    take_dir = write_demo_take(tmp_path / 'take', small_options(frames=frames, width=640,
+                                                                height=480))
+    stuck = subprocess.Popen([sys.executable, '-c', STUCK, '/mpi08/cam00/silhouette'],
+                             stdout=subprocess.PIPE, env=ros_env, text=True)
+    frozen = subscriber(ros_env, take_dir, frames, 'cam00/silhouette')
+    healthy = subscriber(ros_env, take_dir, frames, 'imu', 'cam00', 'cam01')
+    node = None
+    try:
+        assert stuck.stdout.readline().strip() == 'ready'
+        # All three match the first silhouette topic before the first frame.
+        node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=3)
+        time.sleep(4.0)  # mid-take: freeze a subscriber that was receiving
+        os.kill(frozen.pid, signal.SIGSTOP)
+        assert node.wait(60) == 0, node.log
+        counts = report(healthy)['counts']
+        assert set(counts.values()) == {frames}, counts
+        played, p50, p99 = SUMMARY.search(node.log).groups()
+        assert int(played) == frames and float(p99) < 10.0, node.log
+    finally:
+        for process in (stuck, frozen, healthy):
+            process.kill()
+            process.wait(10)
+        if node is not None:
+            node.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_eight_subscribers_one_per_view_each_get_every_frame(ros_env, tmp_path):
+    take_dir = write_demo_take(tmp_path / 'take', small_options(frames=80, views=tuple(range(8)),
+                                                                width=1004, height=1004))
+    processes = [subscriber(ros_env, take_dir, 80, f'cam{view:02d}/') for view in range(8)]
+    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, start_paused=True)
+    control = Listener(ros_env, [], name='control')
+    try:
+        # Messages published before a subscriber is matched are lost (DDS), so
+        # start once the graph shows every view's subscriber and the node.
+        deadline = time.monotonic() + 30
+        while not all(control.node.count_subscribers(f'/mpi08/cam{view:02d}/silhouette') and
+                      control.node.count_publishers(f'/mpi08/cam{view:02d}/silhouette')
+                      for view in range(8)):
+            assert time.monotonic() < deadline, 'subscribers never appeared'
+            time.sleep(0.1)
+        time.sleep(1.0)
+        assert control.call(f'{NODE}/resume').success
+        assert node.wait(90) == 0, node.log
+        for view, process in enumerate(processes):
+            counts = report(process)['counts']
+            assert counts == {f'/mpi08/cam{view:02d}/camera_info': 80,
+                              f'/mpi08/cam{view:02d}/silhouette': 80}, (view, counts)
+    finally:
+        control.close()
+        for process in processes:
+            process.kill()
+            process.wait(10)
+        node.close()
+
+
+def _netns(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(['ip', *args], capture_output=True, text=True)
+
+
+@pytest.fixture
+def two_hosts():
+    """Two network namespaces joined by a veth pair on a private link of their own."""
+    if shutil.which('ip') is None:
+        pytest.skip('the ip command (iproute2) is not installed')
+    suffix = str(os.getpid() % 10000)
+    a, b = f'mpi08a{suffix}', f'mpi08b{suffix}'
+    probe = _netns('netns', 'add', a)
+    if probe.returncode != 0:
+        pytest.skip(f'ip netns is not permitted here: {probe.stderr.strip()}')
+    steps = [('netns', 'add', b), ('link', 'add', f'va{suffix}', 'type', 'veth', 'peer', 'name',
+                                   f'vb{suffix}'),
+             ('link', 'set', f'va{suffix}', 'netns', a), ('link', 'set', f'vb{suffix}', 'netns', b),
+             ('-n', a, 'addr', 'add', '192.168.251.1/24', 'dev', f'va{suffix}'),
+             ('-n', b, 'addr', 'add', '192.168.251.2/24', 'dev', f'vb{suffix}'),
+             ('-n', a, 'link', 'set', f'va{suffix}', 'up'), ('-n', b, 'link', 'set', f'vb{suffix}',
+                                                              'up'),
+             ('-n', a, 'link', 'set', 'lo', 'up'), ('-n', b, 'link', 'set', 'lo', 'up'),
+             ('-n', a, 'route', 'add', '224.0.0.0/4', 'dev', f'va{suffix}'),
+             ('-n', b, 'route', 'add', '224.0.0.0/4', 'dev', f'vb{suffix}')]
+    try:
+        for step in steps:
+            result = _netns(*step)
+            if result.returncode != 0:
+                pytest.skip(f'could not build the test network ({" ".join(step)}): '
+                            f'{result.stderr.strip()}')
+        yield a, b
+    finally:
+        _netns('netns', 'del', a)
+        _netns('netns', 'del', b)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_every_frame_reaches_a_subscriber_on_another_host(two_hosts, small_dir, tmp_path):
+    publisher_host, subscriber_host = two_hosts
+    env = dict(os.environ, ROS_DOMAIN_ID='77', PYTHONUNBUFFERED='1')
+    env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE', None)  # discovery over the link, not loopback
+    listener = subprocess.Popen(['ip', 'netns', 'exec', subscriber_host, sys.executable,
+                                 str(SUBSCRIBER), str(small_dir), '24'],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    assert json.loads(listener.stdout.readline())['ready']
+    node = subprocess.run(['ip', 'netns', 'exec', publisher_host, str(BIN / 'playback'),
+                           '--ros-args', '-p', f'take_dir:={small_dir}', '-p',
+                           'wait_for_subscribers:=1'], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert node.returncode == 0, node.stderr
+    counts = report(listener)['counts']
+    assert set(counts.values()) == {24} and len(counts) == 13, counts
