@@ -160,7 +160,8 @@ def bench_convert(take_400: Path, take_2000: Path) -> tuple[list[str], dict]:
                     f'{fps / FPS:>5.1f}x real time  {out.stat().st_size / 1e6:>7.1f} MB  '
                     f'peak RSS {max(rss)} MB')
         out.unlink()
-    ratio = figures['ours, zstd (400 frames)']['fps'] / figures['naive baseline (400 frames)']['fps']
+    ours, naive = figures['ours, zstd (400 frames)'], figures['naive baseline (400 frames)']
+    ratio = ours['fps'] / naive['fps']
     rows.append(f'  ours / naive (400 frames, zstd): {ratio:.1f}x')
     rows.append(f'  peak RSS 400 vs 2000 frames: {figures["ours, zstd (400 frames)"]["rss_mb"]} '
                 f'MB vs {figures["ours, zstd (2000 frames)"]["rss_mb"]} MB')

@@ -8,7 +8,6 @@ frames are rendered and repeated to any length.
 from __future__ import annotations
 
 import shutil
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np

@@ -242,8 +242,8 @@ CASES: list[Case] = [
          r'frameRLE cell holds a dangling reference'),
     Case('mat_decompression_bomb', _mat_bomb, r'MPI_demo_walk_01_40_02\.mat: compressed '
          r'variables inflate to more than'),
-    Case('mat_cell_count_bomb', _mat_cell_count_bomb, r'MPI_demo_walk_01_40_02\.mat: frameRLE '
-         r'declares 1x400000000 elements, more than'),
+    Case('mat_cell_count_bomb', _mat_cell_count_bomb, r'MPI_demo_walk_01_40_02\.mat: malformed '
+         r'MATLAB data \(400000000 cells declared in'),
     Case('dat_absurd_image_size', _dat_header(lambda header: ['frameHeight 200000',
                                                               'frameWidth 200000'] + header[2:]),
          r'MPI_demo_walk_01_40_02\.dat: frameHeight x frameWidth = 200000x200000 exceeds'),

@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
+
 settings.register_profile('default', max_examples=150, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile('fuzz', max_examples=100_000, deadline=None,
@@ -19,8 +21,6 @@ settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'default'))
 
 # Tests talk to their node processes over DDS on this machine only.
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
 
 
 @pytest.fixture(scope='session')

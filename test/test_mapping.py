@@ -32,7 +32,8 @@ def test_camera_info_from_k(take):
     msg = messages.camera_info_message(camera, 160, 120, STAMP, 'cam01')
     assert (msg.width, msg.height, msg.distortion_model) == (160, 120, 'plumb_bob')
     np.testing.assert_array_equal(np.reshape(msg.k, (3, 3)), camera.K)
-    np.testing.assert_array_equal(np.reshape(msg.p, (3, 4)), np.hstack([camera.K, np.zeros((3, 1))]))
+    np.testing.assert_array_equal(np.reshape(msg.p, (3, 4)),
+                                  np.hstack([camera.K, np.zeros((3, 1))]))
     np.testing.assert_array_equal(np.reshape(msg.r, (3, 3)), np.eye(3))
     assert list(msg.d) == [0.0] * 5
     assert msg.header.frame_id == 'cam01'
@@ -120,7 +121,7 @@ def test_stream_frame_messages_equal_the_dataset(take):
                                                names.silhouette_topic(v))])
     assert {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in decoded} == {
         divmod(stamp_ns, 1_000_000_000)}
-    for (topic, msg), q in zip(decoded, take.sensors.quaternions[7]):
+    for (_, msg), q in zip(decoded, take.sensors.quaternions[7]):
         assert [msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z] == \
             list(q)
     images = [m for t, m in decoded if t.msg_class.__name__ == 'Image']

@@ -308,3 +308,21 @@ def test_params_yaml_file(run, take_dir, take, tmp_path):
                             env=start_node.env, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert 'frames 0..4 of 40 at 40 fps x 4, views [2]' in result.stderr + result.stdout
+
+
+def test_empty_take_dir_plays_the_built_in_demo_take(run, tmp_path):
+    import subprocess
+
+    from ros_helpers import BIN
+
+    start_node, _ = run
+    env = dict(start_node.env, XDG_CACHE_HOME=str(tmp_path / 'cache'))
+    result = subprocess.run([str(BIN / 'playback'), '--ros-args', '-p', 'end_frame:=3', '-p',
+                             'rate:=4.0'], env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    log = result.stdout + result.stderr
+    demo = tmp_path / 'cache' / 'mpi08_ros'
+    assert f'take_dir is empty: playing the built-in demo take in {demo}' in log
+    assert 'played 4 frames' in log
+    (cached,) = demo.iterdir()
+    assert open_take(cached).views == (0, 1, 2, 3)

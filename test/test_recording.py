@@ -33,7 +33,7 @@ def decoded(path: Path):
 
 def by_topic(records):
     out = {}
-    for schema, channel, message, msg in records:
+    for _, channel, message, msg in records:
         out.setdefault(channel.topic, []).append((message, msg))
     return out
 
@@ -137,7 +137,7 @@ def test_rosbags_reads_the_file_as_a_rosbag2_mcap(converted, small_dir):
     take = open_take(small_dir)
     with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         counts = {}
-        for connection, timestamp, raw in reader.messages():
+        for connection, _, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
             if connection.topic == '/mpi08/cam01/silhouette' and counts[connection.topic] == 3:
@@ -230,9 +230,11 @@ def test_other_compressions_hold_the_same_messages(converted, tmp_path, small_di
     with open(out, 'rb') as stream:
         chunks = make_reader(stream).get_summary().chunk_indexes
     assert {c.compression for c in chunks} == {'' if compression == 'none' else compression}
-    ours = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(open(out, 'rb')).iter_messages()]
-    reference = [(c.topic, m.log_time, m.data)
-                 for _, c, m in make_reader(open(path, 'rb')).iter_messages()]
+    with open(out, 'rb') as stream:
+        ours = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(stream).iter_messages()]
+    with open(path, 'rb') as stream:
+        reference = [(c.topic, m.log_time, m.data)
+                     for _, c, m in make_reader(stream).iter_messages()]
     assert ours == reference
 
 

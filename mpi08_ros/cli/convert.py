@@ -59,7 +59,8 @@ def _progress_bar(total: int, quiet: bool):
 def run(args: argparse.Namespace) -> int:
     """Convert; print a one-line summary."""
     from ..mapping.stamps import DEFAULT_ORIGIN_NS
-    from ..recording.convert import ConvertOptions, convert_take, frame_range
+    from ..dataset import frame_range
+    from ..recording.convert import ConvertOptions, convert_take
 
     take = open_take_from_args(args, views=args.views)
     if not args.quiet:

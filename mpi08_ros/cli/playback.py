@@ -16,7 +16,7 @@ import sys
 import threading
 from pathlib import Path
 
-from ._common import EXIT_ERROR, EXIT_OK
+from ._common import EXIT_ERROR
 
 
 def parser() -> argparse.ArgumentParser:

@@ -18,11 +18,12 @@ from .errors import (
 from .mesh import Mesh, read_mesh
 from .sensors import VARIANTS, SensorStream, read_sensor_stream, sanitize_sensor_names
 from .silhouettes import Silhouettes, parse_silhouette_name, read_silhouettes
-from .take import Frame, SourceFile, Take, open_take
+from .take import Frame, FrameRangeError, SourceFile, Take, frame_range, open_take
 from .world import LengthUnit, WorldConvention, decide_length_unit
 
 __all__ = [
     'Camera', 'CameraFormatError', 'DatasetError', 'DatasetWarning', 'DiscoveryError', 'Frame',
+    'FrameRangeError', 'frame_range',
     'Inventory', 'LengthUnit', 'Mesh', 'MeshFormatError', 'SensorFormatError', 'SensorStream',
     'SilhouetteError', 'Silhouettes', 'SourceFile', 'Take', 'TakeFiles', 'VARIANTS',
     'WorldConvention', 'decide_length_unit', 'open_take', 'parse_silhouette_name',

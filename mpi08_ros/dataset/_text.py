@@ -56,7 +56,8 @@ def read_source_bytes(
         with open(path, 'rb') as stream:
             size = os.fstat(stream.fileno()).st_size
             if size > limit:
-                raise error(path, f'is {size} bytes, over the {limit} byte limit for this file type')
+                raise error(path, f'is {size} bytes, over the {limit} byte limit for this '
+                            f'file type')
             return stream.read(limit + 1)
     except OSError as exc:
         raise error(path, describe_os_error(exc)) from None

@@ -17,7 +17,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ._text import Source, expect_count, parse_floats, parse_ints, read_text, source_path, token_lines
+from ._text import (
+    Source,
+    expect_count,
+    parse_floats,
+    parse_ints,
+    read_text,
+    source_path,
+    token_lines,
+)
 from .errors import DatasetWarning, MeshFormatError
 
 #: Tolerance on |axis| - 1 below which joint axes are taken as unit vectors.
@@ -157,7 +165,8 @@ def _face_base(faces: np.ndarray, nv: int, numbers: list[int], path: Path,
         line=numbers[row_top])
 
 
-def _check_tree(ids: np.ndarray, parents: np.ndarray, numbers: list[int], path: Path) -> tuple[int, ...]:
+def _check_tree(ids: np.ndarray, parents: np.ndarray, numbers: list[int],
+                path: Path) -> tuple[int, ...]:
     parent_of = {int(j): int(p) for j, p in zip(ids, parents)}
     line_of = {int(j): n for j, n in zip(ids, numbers)}
     roots = sorted(set(parent_of.values()) - set(parent_of))

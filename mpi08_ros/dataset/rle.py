@@ -45,23 +45,24 @@ class Runs:
 def _sums(stream: np.ndarray) -> dict[str, int | None]:
     """What each layout's runs sum to for this stream (None: layout impossible)."""
     n = stream.shape[0]
-    total = int(stream.sum()) if n else 0
-    out: dict[str, int | None] = {'A': total}
-    out['B'] = total - int(stream[0]) if n and stream[0] in (0, 1) else None
-    if n and n % 2 == 0:
+    if n == 0:
+        return {'A': 0, 'B': None, 'C': None}
+    total = int(stream.sum())
+    first = int(stream[0])
+    out: dict[str, int | None] = {'A': total, 'B': total - first if first in (0, 1) else None,
+                                  'C': None}
+    if n % 2 == 0:
         values = stream[0::2]
-        if np.all((values == 0) | (values == 1)) or np.all((values == 0) | (values == 255)):
+        low, high = int(values.min()), int(values.max())
+        if low >= 0 and (high <= 1 or (high == 255 and not np.any((values != 0) &
+                                                                   (values != 255)))):
             out['C'] = int(stream[1::2].sum())
-        else:
-            out['C'] = None
-    else:
-        out['C'] = None
     return out
 
 
 def fitting_layouts(stream: np.ndarray, total: int) -> list[str]:
     """The layouts whose runs sum to ``total`` = H*W for this frame's stream."""
-    if stream.shape[0] == 0 or np.any(stream < 0):
+    if stream.shape[0] == 0 or int(stream.min()) < 0:
         return []
     return [layout for layout, value in _sums(stream).items() if value == total]
 

@@ -13,14 +13,12 @@ frame at a time, on request.
 from __future__ import annotations
 
 import re
-import struct
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from . import rle
+from . import matv5, rle
 from ._text import parse_ints, read_source_bytes
 from .errors import DatasetWarning, SilhouetteError
 from .runstore import RunStore
@@ -32,8 +30,6 @@ MAX_FILE_BYTES = 1 << 30
 #: Compressed .mat variables may not inflate beyond this many bytes in total
 #: (a long real take's frameRLE is about 16 MB).
 MAX_INFLATED_BYTES = 1 << 27
-#: Bytes a MATLAB v5 cell (a full matrix element) takes at least.
-_MIN_CELL_BYTES = 40
 #: Variables of a silhouette file, with the spellings accepted in .dat headers.
 _FIELDS = ('frameHeight', 'frameWidth', 'nframes', 'samplingRate')
 _DAT_KEYS = {
@@ -159,91 +155,13 @@ def _as_stream(cell, frame: int, path: Path, limit: int) -> np.ndarray:
                               f'image of this size can need ({limit})', frame=frame)
     flat = array.reshape(-1)
     if flat.dtype.kind == 'f':
-        if not np.all(np.isfinite(flat)):
-            raise SilhouetteError(path, 'run lengths are not finite', frame=frame)
-        if np.any(flat != np.round(flat)):
-            raise SilhouetteError(path, 'run lengths are not integers', frame=frame)
+        with np.errstate(invalid='ignore'):  # NaN/inf are reported below, not warned about
+            whole = flat.astype(np.int64)
+        if not np.array_equal(whole, flat):  # NaN, infinities and fractions all differ
+            problem = 'not finite' if not np.all(np.isfinite(flat)) else 'not integers'
+            raise SilhouetteError(path, f'run lengths are {problem}', frame=frame)
+        return whole
     return flat.astype(np.int64)
-
-
-try:  # ISA-L inflates 3-4x faster than zlib; the output is only counted here
-    from isal.isal_zlib import decompressobj as _inflater
-    from isal.isal_zlib import error as _InflateError
-except ImportError:  # pragma: no cover - isal is in requirements.txt
-    _inflater = zlib.decompressobj
-    _InflateError = zlib.error
-
-
-def _check_mat_v5(data: bytes, path: Path) -> int:
-    """Walk a v5/v7 file's top-level elements before scipy reads it.
-
-    Declared sizes must fit in the file, and compressed elements are inflated
-    here (without keeping the output) to bound what scipy will allocate.
-    Returns the number of bytes of variable data (inflated where compressed).
-    """
-    if len(data) < 128:
-        raise SilhouetteError(path, 'not a MATLAB file (shorter than the 128-byte header)')
-    endian = {b'IM': '<', b'MI': '>'}.get(data[126:128])
-    if endian is None:
-        raise SilhouetteError(path, 'not a MATLAB v5 file (bad endian indicator)')
-    position = 128
-    inflated_total = 0
-    while position < len(data):
-        if len(data) - position < 8:
-            raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
-                                  f'{position}')
-        mdtype, nbytes = struct.unpack(endian + 'II', data[position:position + 8])
-        if mdtype >> 16:  # small data element: 4 bytes packed in the tag
-            position += 8
-            continue
-        start = position + 8
-        if nbytes > len(data) - start:
-            raise SilhouetteError(path, f'truncated .mat: element at byte {position} declares '
-                                  f'{nbytes} bytes, only {len(data) - start} follow')
-        if mdtype == 15:  # miCOMPRESSED
-            inflater = _inflater()
-            pending = memoryview(data)[start:start + nbytes]
-            try:
-                while True:
-                    piece = inflater.decompress(pending, 1 << 20)
-                    inflated_total += len(piece)
-                    if inflated_total > MAX_INFLATED_BYTES:
-                        raise SilhouetteError(
-                            path, f'compressed variables inflate to more than '
-                            f'{MAX_INFLATED_BYTES} bytes (refused)')
-                    pending = inflater.unconsumed_tail
-                    if inflater.eof or (not pending and not piece):
-                        break
-            except (zlib.error, _InflateError) as exc:
-                raise SilhouetteError(path, f'corrupt compressed data at byte {position}: '
-                                      f'{exc}') from None
-            position = start + nbytes
-        else:
-            inflated_total += nbytes
-            position = start + nbytes + (-nbytes % 8)
-    return inflated_total
-
-
-def _check_shapes(data: bytes, path: Path, available: int) -> None:
-    """Refuse variables whose declared dimensions the file's data cannot hold
-    (scipy would allocate an array of that size before noticing)."""
-    import io
-
-    import scipy.io
-
-    try:
-        listing = scipy.io.whosmat(io.BytesIO(data))
-    except Exception as exc:  # scipy raises many types for corrupt input; translate all
-        raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
-                              f'{exc}') from None
-    for name, shape, kind in listing:
-        count = int(np.prod(shape, dtype=np.float64)) if len(shape) else 1
-        bound = available // _MIN_CELL_BYTES if kind in ('cell', 'struct', 'object') \
-            else available
-        if count > max(bound, 1):
-            raise SilhouetteError(path, f'{name} declares {"x".join(map(str, shape))} '
-                                  f'elements, more than the file\'s {available} bytes of data '
-                                  f'can hold (refused)')
 
 
 def _read_mat_v5(data: bytes, path: Path) -> dict:
@@ -251,11 +169,10 @@ def _read_mat_v5(data: bytes, path: Path) -> dict:
 
     import scipy.io
 
-    _check_shapes(data, path, _check_mat_v5(data, path))
+    checked = matv5.prepare(data, path, set(_FIELDS) | {'frameRLE'}, MAX_INFLATED_BYTES)
     try:
-        contents = scipy.io.loadmat(io.BytesIO(data), variable_names=list(_FIELDS) + ['frameRLE'],
-                                    squeeze_me=False, struct_as_record=True,
-                                    verify_compressed_data_integrity=True)
+        contents = scipy.io.loadmat(io.BytesIO(checked), squeeze_me=False,
+                                    struct_as_record=True)
     except Exception as exc:  # scipy raises many types for corrupt input; translate all
         raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
                               f'{exc}') from None

@@ -120,7 +120,8 @@ class Take:
         entries += [(f'sensors_{self.orientation_variant}',
                      self.files.sensors[self.orientation_variant])]
         entries += [(f'projection_{view:02d}', self.files.projections[view]) for view in self.views]
-        entries += [(f'silhouettes_{view:02d}', self.files.silhouettes[view]) for view in self.views]
+        entries += [(f'silhouettes_{view:02d}', self.files.silhouettes[view])
+                    for view in self.views]
         out = []
         for role, path in entries:
             digest = hashlib.sha256()
@@ -133,6 +134,35 @@ class Take:
     def _check(self, frame: int) -> None:
         if not 0 <= frame < self.num_frames:
             raise IndexError(f'frame {frame} out of range 0..{self.num_frames - 1}')
+
+
+class FrameRangeError(ValueError):
+    """A frame range outside the take; ``bound`` says which end is wrong."""
+
+    def __init__(self, bound: str, message: str) -> None:
+        self.bound = bound  # 'start' or 'end'
+        super().__init__(message)
+
+
+def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
+    """Validate an inclusive frame range (end -1 = the last frame) against a take's
+    length; returns (start, last).
+
+    Raises:
+        FrameRangeError: naming the bound that is wrong.
+    """
+    last = num_frames - 1 if end == -1 else end
+    if start < 0:
+        raise FrameRangeError('start', f'start frame {start} is negative')
+    if start > num_frames - 1:
+        raise FrameRangeError('start', f'start frame {start} is past the last frame '
+                              f'{num_frames - 1}')
+    if end < -1 or last > num_frames - 1:
+        raise FrameRangeError('end', f'end frame {end} is outside the take (frames '
+                              f'0..{num_frames - 1}, or -1 for the last)')
+    if last < start:
+        raise FrameRangeError('end', f'end frame {end} is before start frame {start}')
+    return start, last
 
 
 def open_take(

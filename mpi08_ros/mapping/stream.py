@@ -86,6 +86,7 @@ class TakeStream:
         self.world_frame = world_frame
         self.topics: list[Topic] = []
         self._index: dict[str, int] = {}
+        self._scratch: dict[int, bytearray] = {}
         # Quaternions in the ROS world, for the whole take at once: (N, S, 4) w-first.
         self._quaternions = np.ascontiguousarray(take.world.quaternions_wxyz(
             take.sensors.quaternions[:take.num_frames]))
@@ -166,11 +167,17 @@ class TakeStream:
 
     def frame_messages(self, index: int, stamp_ns: int) -> list[tuple[int, bytes]]:
         """(topic index, CDR bytes) of every per-frame message of frame ``index``:
-        the IMUs in sensor order, then camera_info and silhouette per view."""
+        the IMUs in sensor order, then camera_info and silhouette per view.
+
+        Not thread-safe: images are decoded into one reused buffer per topic
+        before being copied out (a fresh 1 MB buffer per image costs page faults).
+        """
         out: list = []
 
         def reserve(topic: int, length: int) -> memoryview:
-            buffer = bytearray(length)
+            buffer = self._scratch.get(topic)
+            if buffer is None or len(buffer) != length:
+                buffer = self._scratch[topic] = bytearray(length)
             out.append((topic, buffer))
             return memoryview(buffer)
 

@@ -33,11 +33,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_srvs.srv import Trigger
 
 from .. import __version__
-from ..dataset import open_take
-from ..mapping import names
+from ..dataset import FrameRangeError, frame_range, open_take
 from ..mapping.stamps import frame_stamp_ns
 from ..mapping.stream import CLOCK, FRAME, TakeStream, tf_available
-from ..recording.convert import frame_range
 from ..recording.recorder import TakeRecorder, calibration_attachments, provenance, recorded_topics
 from .config import PARAMETERS, ConfigError, PlaybackConfig, check_value, config_from_values
 from .scheduler import Scheduler
@@ -124,10 +122,8 @@ class PlaybackNode(Node):
         try:
             self.start_frame, self.end_frame = frame_range(self.take.num_frames,
                                                            config.start_frame, config.end_frame)
-        except ValueError as exc:
-            name = 'start_frame' if 'start frame' in str(exc) and 'before' not in str(exc) \
-                else 'end_frame'
-            raise ConfigError(name, str(exc)) from None
+        except FrameRangeError as exc:
+            raise ConfigError(f'{exc.bound}_frame', str(exc)) from None
 
         self.stream = TakeStream(self.take, world_frame=config.world_frame,
                                  publish_clock=config.publish_clock)

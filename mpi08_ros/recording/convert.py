@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..dataset import Take
+from ..dataset import Take, frame_range
 from ..mapping import names
 from ..mapping.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns
 from ..mapping.stream import TakeStream
@@ -47,21 +47,6 @@ class ConvertOptions:
     background: bool = True
 
 
-def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
-    """Validate an inclusive frame range (end -1 = last) against a take's length."""
-    last = num_frames - 1 if end == -1 else end
-    if start < 0:
-        raise ValueError(f'start frame {start} is negative')
-    if start > num_frames - 1:
-        raise ValueError(f'start frame {start} is past the last frame {num_frames - 1}')
-    if end < -1 or last > num_frames - 1:
-        raise ValueError(f'end frame {end} is outside the take (frames 0..{num_frames - 1}, or '
-                         f'-1 for the last)')
-    if last < start:
-        raise ValueError(f'end frame {end} is before start frame {start}')
-    return start, last
-
-
 def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = ConvertOptions(),
                  progress: Callable[[int], None] | None = None) -> RecordingSummary:
     """Write frames ``start..end`` of ``take`` to ``out_path`` (atomically).
@@ -94,9 +79,10 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
         for done, index in enumerate(range(start, end + 1), 1):
             stamp = frame_stamp_ns(origin, index, start, take.fps)
             # Silhouettes are decoded straight into the MCAP chunk: written once.
-            stream.write_frame(index, stamp,
-                               lambda topic, data: recorder.write(topic, data, stamp),
-                               lambda topic, length: recorder.reserve(topic, length, stamp))
+            stream.write_frame(
+                index, stamp,
+                lambda topic, data, stamp=stamp: recorder.write(topic, data, stamp),
+                lambda topic, length, stamp=stamp: recorder.reserve(topic, length, stamp))
             if progress is not None:
                 progress(done)
         return recorder.finish()

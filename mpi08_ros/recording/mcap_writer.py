@@ -223,8 +223,10 @@ class McapWriter:
     def _pack_chunk(self, chunk: _Chunk) -> tuple[bytes | memoryview, int]:
         """(compressed records, CRC of the uncompressed records) of a chunk."""
         data = memoryview(chunk.data)[:chunk.size]
-        compressed = self._compress(data) if self._compress else data
-        return compressed, (crc32(data) if self._chunk_crc else 0)
+        if self._compress is None:
+            return data, crc32(data) if self._chunk_crc else 0
+        with data:
+            return self._compress(data), crc32(data) if self._chunk_crc else 0
 
     def _write_chunk(self, chunk: _Chunk) -> None:
         compressed, crc = self._pack_chunk(chunk)
@@ -234,7 +236,6 @@ class McapWriter:
             self._free_buffers.put(chunk.data)
 
     def _write_packed_chunk(self, chunk: _Chunk, compressed, crc: int) -> None:
-        data = chunk.data
         compression = '' if self._compression == 'none' else self._compression
         name = compression.encode()
         body_length = 8 + 8 + 8 + 4 + 4 + len(name) + 8 + len(compressed)
