@@ -44,6 +44,6 @@ clean:
 bench: $(DEV_STAMP)
 	$(PY) bench/bench.py
 
-# The long fuzzing run: 100 000 examples per parser (about 15 minutes here).
+# The long fuzzing run: 100 000 examples per parser (about 20 minutes here).
 fuzz: $(DEV_STAMP)
 	HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest test/test_fuzz.py -q -p no:cacheprovider

@@ -180,7 +180,7 @@ def ros_env() -> dict:
 
 
 def play(take_dir: Path, rate: float, end_frame: int, subscriber_topics: list[str] | None,
-         expected: int) -> dict:
+         expected: int, record: Path | None = None) -> dict:
     """Run the node (and optionally a subscriber process); the node's figures."""
     import psutil
 
@@ -196,6 +196,8 @@ def play(take_dir: Path, rate: float, end_frame: int, subscriber_topics: list[st
             '-p', f'rate:={rate}', '-p', f'end_frame:={end_frame}']
     if subscriber is not None:
         args += ['-p', 'wait_for_subscribers:=1']
+    if record is not None:
+        args += ['-p', f'record:={record}']
     node = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
                             text=True)
     handle = psutil.Process(node.pid)
@@ -232,13 +234,20 @@ def play(take_dir: Path, rate: float, end_frame: int, subscriber_topics: list[st
 
 def bench_live(take_dir: Path) -> list[str]:
     rows = ['3. live playback at rate 1, 400 frames, one subscriber process on every topic']
-    result = play(take_dir, 1.0, 399, [], 400)
-    rows.append(f'  achieved {result["fps"]:.2f} fps at the publisher '
-                f'({result.get("sub_fps", 0):.2f} at the subscriber, jitter '
-                f'{result.get("jitter_ms", 0):.2f} ms); lateness p50 {result["p50"]:.2f} ms, '
-                f'p99 {result["p99"]:.2f} ms, max {result["max"]:.2f} ms; frames lost '
-                f'{result.get("lost", "?")}; node CPU {result.get("cpu_percent", 0):.0f}% of one '
-                f'core')
+    recording = Path(tempfile.mkdtemp(prefix='mpi08_bench_')) / 'live.mcap'
+    for label, record in (('', None), ('with record:=live.mcap', recording)):
+        result = play(take_dir, 1.0, 399, [], 400, record=record)
+        rows.append(f'  {label + ": " if label else ""}achieved {result["fps"]:.2f} fps at the '
+                    f'publisher ({result.get("sub_fps", 0):.2f} at the subscriber, jitter '
+                    f'{result.get("jitter_ms", 0):.2f} ms); lateness p50 {result["p50"]:.2f} '
+                    f'ms, p99 {result["p99"]:.2f} ms, max {result["max"]:.2f} ms; frames lost '
+                    f'{result.get("lost", "?")}; node CPU {result.get("cpu_percent", 0):.0f}% '
+                    f'of one core')
+    size = recording.stat().st_size if recording.exists() else 0
+    rows.append(f'  (recording: {size / 1e6:.1f} MB)')
+    if recording.exists():
+        recording.unlink()
+    recording.parent.rmdir()
     return rows
 
 

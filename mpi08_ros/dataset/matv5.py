@@ -141,6 +141,7 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
     out = [bytes(data[:_HEADER])]
     position = _HEADER
     budget = max_inflated
+    seen: set[str] = set()
     while position < len(data):
         if len(data) - position < 8:
             raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
@@ -168,6 +169,9 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
             name = _variable_name(element, inner_start, inner_end, endian)
             if name not in wanted:
                 continue
+            if name in seen:
+                raise _Malformed(f'variable {name} appears twice')
+            seen.add(name)
             _matrix(element, inner_start, inner_end, endian)
         except _Malformed as exc:
             raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
