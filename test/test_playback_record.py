@@ -38,7 +38,8 @@ def test_recording_holds_exactly_the_published_bytes(ros_env, tmp_path, take_dir
     take = open_take(take_dir)
     _, topics = make_topics(take)
     out = tmp_path / 'live.mcap'
-    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, start_paused=True, record=out)
+    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, start_paused=True, record=out,
+                       record_compression='lz4')
     listener = Listener(ros_env, topics)
     try:
         frame_topics = [name for name, _, role in topics if role == 'frame']
@@ -50,6 +51,7 @@ def test_recording_holds_exactly_the_published_bytes(ros_env, tmp_path, take_dir
         assert f'to {out}' in node.log
         summary, recorded = read(out)
         assert summary.statistics.message_count == sum(len(v) for v in recorded.values())
+        assert {index.compression for index in summary.chunk_indexes} == {'lz4'}
         for name in frame_topics:
             received = listener.raw(name)
             stored = [message.data for message, _ in recorded[name]]
