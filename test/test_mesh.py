@@ -199,3 +199,13 @@ def test_a_directory_is_not_a_file(tmp_path):
     (tmp_path / 'MeshModel.dat').mkdir()
     with pytest.raises(MeshFormatError, match='is a directory'):
         read_mesh(tmp_path / 'MeshModel.dat')
+
+
+def test_comment_lines_are_skipped_and_line_numbers_kept(tmp_path):
+    text = '% MeshModel.dat written by hand\n' + mesh_text().replace(
+        '1 2 3\n', '# faces\n1 2 3\n', 1)
+    mesh = parse(text, tmp_path)
+    assert mesh.num_faces == 2
+    broken = text.replace('2 3 4\n', '2 3 9\n')
+    with pytest.raises(MeshFormatError, match=r':9: face vertex id out of range'):
+        parse(broken, tmp_path)

@@ -238,3 +238,17 @@ def test_matlab_objects_in_cells_are_refused(tmp_path):
                             'samplingRate': 40.0, 'frameRLE': cells})
     with pytest.raises(SilhouetteError, match='frame 0: frameRLE cell holds a nested cell'):
         read_silhouettes(path)
+
+
+def test_dat_headers_matlab_style_and_without_keys(tmp_path):
+    masks = random_masks(count=3)
+    streams = writers.encode_masks(masks, 'A', 'column')
+    frames = [' '.join(str(v) for v in s) for s in streams]
+    for header in (['frameHeight = 9;', 'frameWidth = 7;', 'nframes = 3;', 'samplingRate = 40;'],
+                   ['frameHeight 9 frameWidth 7', 'nframes 3 samplingRate 40'],
+                   ['9 7 3 40']):
+        path = tmp_path / 'MPI_xx_seq_01_40_00.dat'
+        path.write_text('\n'.join(header + frames) + '\n')
+        silhouettes = read_silhouettes(path)
+        assert (silhouettes.height, silhouettes.width, silhouettes.sampling_rate) == (9, 7, 40.0)
+        np.testing.assert_array_equal(masks_of(silhouettes), masks)

@@ -99,16 +99,20 @@ def read_text(source: Source, error: type[DatasetError], limit: int = MAX_TEXT_B
     return decode_text(read_source_bytes(source, error, limit), source_path(source), error)
 
 
+COMMENT_MARKS = ('#', '%')
+
+
 def token_lines(text: str) -> list[tuple[int, list[str]]]:
     """The non-blank lines of ``text`` as ``(1-based line number, tokens)``.
 
     Lines end at ``\\n`` (a trailing ``\\r`` is whitespace); tokens are split on
-    any run of spaces or tabs.
+    any run of spaces or tabs; lines starting with ``#`` or ``%`` (MATLAB) are
+    comments, which hand-edited copies sometimes carry.
     """
     out = []
     for number, line in enumerate(text.split('\n'), 1):
         tokens = line.split()
-        if tokens:
+        if tokens and not tokens[0].startswith(COMMENT_MARKS):
             out.append((number, tokens))
     return out
 

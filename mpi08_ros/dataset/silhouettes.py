@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import matv5, rle
-from ._text import parse_ints, read_source_bytes
+from ._text import COMMENT_MARKS, parse_ints, read_source_bytes
 from .errors import DatasetWarning, SilhouetteError
 from .runstore import RunStore
 
@@ -319,19 +319,27 @@ def _dat_lines(path: Path):
             if b'\x00' in raw:
                 raise SilhouetteError(path, 'is not a text file (binary data)', line=number)
             tokens = raw.decode('latin-1').split()
-            if tokens:
+            if tokens and not tokens[0].startswith(COMMENT_MARKS):
                 yield number, tokens
 
 
 def _parse_dat_header(lines, path: Path) -> tuple[dict, tuple[int, list[str]] | None]:
-    """Header key/value lines up to the first line of runs (which is returned)."""
+    """Header key/value lines up to the first line of runs (which is returned).
+
+    Lenient: ``key value``, ``key: value``, ``key = value;``, several pairs on a
+    line, keys of several words (``sampling Rate``). A file without keys whose
+    first line holds four numbers takes them as frameHeight frameWidth nframes
+    samplingRate, in the order of the format description.
+    """
     header: dict = {}
     for number, tokens in lines:
         if not re.match(r'[A-Za-z_]', tokens[0]):
+            if not header and len(tokens) == 4:
+                return _keyless_header(tokens, path, number)
             return header, (number, tokens)
         key_parts: list[str] = []
         for token in tokens:
-            bare = token.strip(':=')
+            bare = token.strip(':=;,')
             if not bare:
                 continue
             if re.match(r'[A-Za-z_]', bare):
@@ -352,6 +360,15 @@ def _parse_dat_header(lines, path: Path) -> tuple[dict, tuple[int, list[str]] | 
             raise SilhouetteError(path, f'header key {" ".join(key_parts)!r} has no value',
                                   line=number)
     return header, None
+
+
+def _keyless_header(tokens: list[str], path: Path, number: int):
+    try:
+        values = [float(token.strip(';,')) for token in tokens]
+    except ValueError:
+        raise SilhouetteError(path, 'the first line is neither a header nor a frame of runs',
+                              line=number) from None
+    return dict(zip(_FIELDS, values)), None
 
 
 def _dat_streams(lines, first, path: Path, limit: int):
