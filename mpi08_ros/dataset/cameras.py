@@ -62,11 +62,6 @@ class Camera:
     warnings: tuple[DatasetWarning, ...] = field(default=())
 
     @property
-    def rotation_world_to_camera(self) -> np.ndarray:
-        """(3, 3) A, the rotation part of M."""
-        return self.M[:3, :3]
-
-    @property
     def rotation_camera_to_world(self) -> np.ndarray:
         """(3, 3) orientation of the optical frame in the world, A^-1 = A^T."""
         return self.M[:3, :3].T

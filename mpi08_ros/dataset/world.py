@@ -58,7 +58,16 @@ def decide_length_unit(extent: float, requested: str = 'auto') -> LengthUnit:
                       f'mm, cm or m; assumed metres)', guessed=True)
 
 
-def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def matrix_to_quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix to a (w, x, y, z) unit quaternion with w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(rotation, dtype=np.float64)).as_quat()
+    q = np.array([w, x, y, z])
+    return q if w >= 0 else -q
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (w, x, y, z) quaternions (broadcasting over leading axes)."""
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
@@ -105,4 +114,4 @@ class WorldConvention:
         quaternions = np.asarray(quaternions, dtype=np.float64)
         if self.up_axis == 'y':
             return quaternions
-        return _quat_multiply(np.broadcast_to(_Y_UP_TO_Z_UP_WXYZ, quaternions.shape), quaternions)
+        return quat_multiply(np.broadcast_to(_Y_UP_TO_Z_UP_WXYZ, quaternions.shape), quaternions)

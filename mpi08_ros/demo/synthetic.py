@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..dataset.world import matrix_to_quaternion_wxyz, quat_multiply
 from . import writers
 
 #: Listed joints: name, id, parent id, rest position (mm), rotation axis, ball.
@@ -289,38 +290,23 @@ def render_silhouette(body: Humanoid, vertices: np.ndarray, P: np.ndarray, width
     return mask
 
 
-def _matrix_to_quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(rotation).as_quat()
-    q = np.array([w, x, y, z])
-    return q if w >= 0 else -q
-
-
-def _quat_mul(a, b):
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-
-
 def sensor_orientations(times: np.ndarray, joint_ids) -> dict[str, np.ndarray]:
     """(N, S, 4) (w, x, y, z) per variant: calibrated, global and aligned."""
-    offsets = [_matrix_to_quaternion_wxyz(_rotation(axis, angle)) for axis, angle in
+    offsets = [matrix_to_quaternion_wxyz(_rotation(axis, angle)) for axis, angle in
                (((0, 1, 0), 0.4), ((1, 0, 0), -0.3), ((0, 0, 1), 0.2), ((1, 1, 0), 0.5),
                 ((0, 1, 1), -0.6))]
-    inertial = _matrix_to_quaternion_wxyz(_rotation((0, 1, 0), np.deg2rad(30)))
+    inertial = matrix_to_quaternion_wxyz(_rotation((0, 1, 0), np.deg2rad(30)))
     inertial_inverse = inertial * np.array([1, -1, -1, -1])
     out = {name: np.zeros((len(times), len(joint_ids), 4)) for name in
            ('calibrated', 'global', 'aligned')}
     for frame, time in enumerate(times):
         transforms = pose(time)
         for s, joint in enumerate(joint_ids):
-            bone = _matrix_to_quaternion_wxyz(transforms[joint][:3, :3])
-            sensor = _quat_mul(bone, offsets[s % len(offsets)])
+            bone = matrix_to_quaternion_wxyz(transforms[joint][:3, :3])
+            sensor = quat_multiply(bone, offsets[s % len(offsets)])
             out['calibrated'][frame, s] = bone
             out['global'][frame, s] = sensor
-            out['aligned'][frame, s] = _quat_mul(inertial_inverse, sensor)
+            out['aligned'][frame, s] = quat_multiply(inertial_inverse, sensor)
     for array in out.values():
         array /= np.linalg.norm(array, axis=2, keepdims=True)
     return out

@@ -18,6 +18,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..dataset import Camera, Mesh, WorldConvention
+from ..dataset.world import matrix_to_quaternion_wxyz
 
 MESH_COLOR = (0.85, 0.65, 0.5, 1.0)
 BONE_COLOR = (0.1, 0.4, 0.9, 1.0)
@@ -35,15 +36,6 @@ def ros_quaternion(q_wxyz) -> Quaternion:
     """geometry_msgs/Quaternion from a (w, x, y, z) array: reordered to x, y, z, w."""
     w, x, y, z = (float(c) for c in q_wxyz)
     return Quaternion(x=x, y=y, z=z, w=w)
-
-
-def matrix_to_quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix to a (w, x, y, z) unit quaternion with w >= 0."""
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(np.asarray(rotation, dtype=np.float64)).as_quat()
-    q = np.array([w, x, y, z])
-    return q if w >= 0 else -q
 
 
 def imu_message(q_wxyz, stamp: Time, frame_id: str) -> Imu:

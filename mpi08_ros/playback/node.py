@@ -35,8 +35,14 @@ from std_srvs.srv import Trigger
 from .. import __version__
 from ..dataset import FrameRangeError, frame_range, open_take
 from ..mapping.stamps import frame_stamp_ns
-from ..mapping.stream import CLOCK, FRAME, TakeStream, tf_available
-from ..recording.recorder import TakeRecorder, calibration_attachments, provenance, recorded_topics
+from ..mapping.stream import CLOCK, TakeStream, tf_available
+from ..recording.recorder import (
+    TakeRecorder,
+    calibration_attachments,
+    provenance,
+    qos_for,
+    recorded_topics,
+)
 from .config import PARAMETERS, ConfigError, PlaybackConfig, check_value, config_from_values
 from .scheduler import Scheduler
 from .stats import PlaybackStats
@@ -74,19 +80,15 @@ def demo_take_dir() -> Path:
 
 
 def qos_profile(role: str, depth: int) -> QoSProfile:
-    """Per-frame: reliable keep-last(depth); latched: transient_local once; clock:
-    best effort, depth 1."""
-    if role == FRAME:
-        return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-    if role == CLOCK:
-        return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                          reliability=ReliabilityPolicy.BEST_EFFORT,
-                          durability=DurabilityPolicy.VOLATILE)
-    return QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    """The rclpy QoS of a topic role, from the one role-to-QoS table (``qos_for``) that
+    the recorder also writes into the MCAP file for ``ros2 bag play`` to re-offer."""
+    spec = qos_for(role, depth)
+    return QoSProfile(
+        depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
+        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
 
 
 class PlaybackNode(Node):
