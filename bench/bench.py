@@ -191,11 +191,11 @@ def play(take_dir: Path, rate: float, end_frame: int, subscriber_topics: list[st
                                        str(take_dir), str(expected), *subscriber_topics],
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                                       text=True)
-        assert json.loads(subscriber.stdout.readline())['ready']
+        ready = json.loads(subscriber.stdout.readline())
     args = [str(BIN / 'playback'), '--ros-args', '-p', f'take_dir:={take_dir}',
             '-p', f'rate:={rate}', '-p', f'end_frame:={end_frame}']
     if subscriber is not None:
-        args += ['-p', 'wait_for_subscribers:=1']
+        args += ['-p', f'wait_for_subscribers:={ready["subscriptions"]}']
     if record is not None:
         args += ['-p', f'record:={record}']
     node = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,

@@ -2,9 +2,10 @@
 
 Usage: ``python bench/subscriber.py TAKE_DIR EXPECTED_FRAMES [TOPIC_SUBSTRING ...]``
 Subscribes (reliable, deep history) to every per-frame topic of the take whose
-name contains one of the substrings (default: all), exits when every topic has
-EXPECTED_FRAMES messages or after 10 s without traffic, and prints one JSON line:
-per-topic counts and the arrival times (time.time()) of the first topic.
+name contains one of the substrings (default: all), prints a JSON line
+``{"ready": true, "subscriptions": N}``, exits when every topic has EXPECTED_FRAMES
+messages or after 10 s without traffic, and prints one JSON line: per-topic counts
+and the arrival times (time.time()) of the first topic.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from mpi08_ros import open_take
 from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stream import FRAME, TakeStream
+from mpi08_ros.mapping.stream import TakeStream
+from mpi08_ros.mapping.topics import FRAME
 
 
 def main() -> None:
@@ -44,7 +46,8 @@ def main() -> None:
         return on_message
     for name, msg_class in topics:
         node.create_subscription(msg_class, name, callback(name), qos, raw=True)
-    print(json.dumps({'ready': True}), flush=True)
+    # The node's wait_for_subscribers counts subscriptions: say how many we hold.
+    print(json.dumps({'ready': True, 'subscriptions': len(topics)}), flush=True)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     last_traffic = time.monotonic()

@@ -7,7 +7,10 @@ The dataset layer needs no ROS::
 """
 
 from .dataset import DatasetError, DatasetWarning, Frame, Take, open_take
+from .errors import Mpi08Error, OptionError, OutputError
+from .options import StreamOptions, TakeOptions
 
 __version__ = '0.1.0'
 
-__all__ = ['DatasetError', 'DatasetWarning', 'Frame', 'Take', 'open_take', '__version__']
+__all__ = ['DatasetError', 'DatasetWarning', 'Frame', 'Mpi08Error', 'OptionError', 'OutputError',
+           'StreamOptions', 'Take', 'TakeOptions', 'open_take', '__version__']

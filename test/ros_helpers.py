@@ -1,7 +1,13 @@
-"""Real processes, real DDS: start the playback node and listen to it with rclpy."""
+"""Real DDS: the playback node in-process or as a process, heard by rclpy subscribers.
+
+Every test that waits for subscribers uses what the *publisher* reports: the node's
+``wait_for_subscribers`` (subscriptions matched on its per-frame topics), never a
+fixed sleep nor the subscriber's view of the graph.
+"""
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -21,6 +27,7 @@ from std_srvs.srv import Trigger
 
 BIN = Path(sys.executable).parent
 NODE = '/mpi08_playback'
+_names = itertools.count()
 
 
 class NodeProcess:
@@ -34,8 +41,9 @@ class NodeProcess:
             elif isinstance(value, (list, tuple)):
                 value = '[' + ','.join(str(v) for v in value) + ']'
             args += ['-p', f'{name}:={value}']
-        self.stdout_path = tmp_path / f'node_{id(self)}.out'
-        self.stderr_path = tmp_path / f'node_{id(self)}.err'
+        number = next(_names)
+        self.stdout_path = tmp_path / f'node_{number}.out'
+        self.stderr_path = tmp_path / f'node_{number}.err'
         self._out = open(self.stdout_path, 'w')
         self._err = open(self.stderr_path, 'w')
         self.process = subprocess.Popen(args, env=env, stdout=self._out, stderr=self._err)
@@ -76,34 +84,68 @@ def latched_qos() -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+class Graph:
+    """A private rclpy context on one domain, with an executor spinning in a thread."""
+
+    def __init__(self, domain_id: int, args: list[str] | None = None) -> None:
+        self.context = Context()
+        rclpy.init(args=args, context=self.context, domain_id=domain_id)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self._running = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def add(self, node: Node) -> Node:
+        self.executor.add_node(node)
+        return node
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(5)
+        for node in list(self.executor.get_nodes()):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
 class Listener:
-    """An rclpy node in its own context (the test's domain) that records raw messages.
+    """An rclpy node that records raw messages of the topics it subscribes.
 
     Args:
-        env: the environment whose ROS_DOMAIN_ID to use.
+        graph: where it lives, or an environment dict whose ROS_DOMAIN_ID to join
+            with a graph of its own (closed with the listener).
         topics: (absolute name, message class, role) to subscribe to.
     """
 
-    def __init__(self, env: dict, topics, name: str = 'listener') -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=int(env['ROS_DOMAIN_ID']))
-        self.node = Node(name, context=self.context)
+    def __init__(self, graph: Graph | dict, topics, name: str = 'listener') -> None:
+        self._own_graph = not isinstance(graph, Graph)
+        self.graph = Graph(int(graph['ROS_DOMAIN_ID'])) if self._own_graph else graph
+        self.node = Node(f'{name}_{next(_names)}', context=self.graph.context)
         self.received: dict[str, list[tuple[float, bytes]]] = defaultdict(list)
         self.classes = {}
+        self.roles = {}
         self._lock = threading.Lock()
         self.subscriptions = {}
         for topic, msg_class, role in topics:
+            self.roles[topic] = role
             qos = latched_qos() if role == 'latched' else frame_qos()
             if role == 'clock':
                 qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT)
             self.classes[topic] = msg_class
             self.subscriptions[topic] = self.node.create_subscription(
                 msg_class, topic, self._callback(topic), qos, raw=True)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._running = True
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
+        self.graph.add(self.node)
+
+    @property
+    def frame_subscriptions(self) -> int:
+        """How many per-frame subscriptions this listener holds: what the node's
+        ``wait_for_subscribers`` counts."""
+        return sum(1 for role in self.roles.values() if role == 'frame')
 
     def _callback(self, topic: str):
         def store(data: bytes) -> None:
@@ -111,27 +153,13 @@ class Listener:
                 self.received[topic].append((time.monotonic(), bytes(data)))
         return store
 
-    def _spin(self) -> None:
-        while self._running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def wait_matched(self, topics=None, timeout: float = 20.0) -> None:
-        topics = list(self.subscriptions) if topics is None else topics
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if all(self.subscriptions[t].get_publisher_count() > 0 for t in topics):
-                return
-            time.sleep(0.05)
-        missing = [t for t in topics if self.subscriptions[t].get_publisher_count() == 0]
-        raise AssertionError(f'no publisher matched {missing}')
-
-    def wait_for(self, predicate, timeout: float = 20.0) -> bool:
+    def wait_for(self, predicate, timeout: float = 30.0) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             with self._lock:
                 if predicate(self.received):
                     return True
-            time.sleep(0.02)
+            time.sleep(0.01)
         return False
 
     def count(self, topic: str) -> int:
@@ -151,15 +179,16 @@ class Listener:
         with self._lock:
             return [t for t, _ in self.received[topic]]
 
-    def call(self, service: str, timeout: float = 10.0) -> Trigger.Response:
-        client = self.node.create_client(Trigger, service)
+    def call(self, service: str, timeout: float = 20.0, service_type=Trigger, request=None):
+        client = self.node.create_client(service_type, service)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 raise AssertionError(f'service {service} not available')
-            future = client.call_async(Trigger.Request())
+            future = client.call_async(request if request is not None else
+                                       service_type.Request())
             deadline = time.monotonic() + timeout
             while not future.done() and time.monotonic() < deadline:
-                time.sleep(0.01)
+                time.sleep(0.005)
             if not future.done():
                 raise AssertionError(f'service {service} did not answer')
             return future.result()
@@ -167,11 +196,11 @@ class Listener:
             self.node.destroy_client(client)
 
     def close(self) -> None:
-        self._running = False
-        self._thread.join(5)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        if self._own_graph:
+            self.graph.close()
+        else:
+            self.graph.executor.remove_node(self.node)
+            self.node.destroy_node()
 
 
 def stamp_ns(msg) -> int:
@@ -184,14 +213,25 @@ def env_with(env: dict, **extra) -> dict:
     return out
 
 
-def make_topics(take, publish_clock: bool = False):
+def make_topics(take, publish_clock: bool = False, **stream_options):
     """(absolute topic, class, role) of a take's stream, as the node publishes them."""
     from mpi08_ros.mapping import names
     from mpi08_ros.mapping.stream import TakeStream
+    from mpi08_ros.options import StreamOptions
 
-    stream = TakeStream(take, publish_clock=publish_clock)
+    stream = TakeStream(take, StreamOptions(**stream_options), publish_clock=publish_clock)
     return stream, [(names.absolute(t.name), t.msg_class, t.role) for t in stream.topics]
 
 
-__all__ = ['NODE', 'Listener', 'NodeProcess', 'env_with', 'make_topics', 'stamp_ns']
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+def frame_topic_names(topics) -> list[str]:
+    """The per-frame topics of a (name, class, role) list."""
+    return [name for name, _, role in topics if role == 'frame']
+
+
+def domain_id() -> int:
+    """A domain id of its own for one test (and one process running the suite)."""
+    return (os.getpid() + 37 * next(_names)) % 90 + 5
+
+
+__all__ = ['BIN', 'NODE', 'Graph', 'Listener', 'NodeProcess', 'domain_id', 'env_with',
+           'frame_topic_names', 'make_topics', 'stamp_ns']

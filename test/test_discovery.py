@@ -8,6 +8,8 @@ import shutil
 import numpy as np
 import pytest
 
+from mpi08_ros.errors import OptionError
+
 from mpi08_ros.dataset import DatasetError, DiscoveryError, open_take, scan, select_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
@@ -187,7 +189,8 @@ def test_unreadable_file(small_dir, monkeypatch):
 def test_views_selection(small_dir):
     take = open_take(small_dir, views=[2, 0])
     assert take.views == (0, 2)
-    with pytest.raises(DiscoveryError, match=r'views \[7\] are not usable views'):
+    with pytest.raises(OptionError, match=r'^views: \[7\] are not usable views of take '
+                       r'demo_walk_01 .*\(usable: \[0, 1, 2, 3\]\)'):
         open_take(small_dir, views=[7])
 
 

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
-from ros_helpers import BIN, NODE, Listener, NodeProcess
+from ros_helpers import BIN, NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
 SUBSCRIBER = REPO / 'bench' / 'subscriber.py'
@@ -85,10 +85,13 @@ def test_disk_full_during_recording(long_take, tmp_path, ros_env):
 
 
 def subscriber(env, take_dir, frames, *topics):
+    """A subscriber process; ``.subscriptions`` is how many topics it subscribed."""
     process = subprocess.Popen([sys.executable, str(SUBSCRIBER), str(take_dir), str(frames),
                                 *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env=env, text=True)
-    assert json.loads(process.stdout.readline())['ready']
+    ready = json.loads(process.stdout.readline())
+    assert ready['ready']
+    process.subscriptions = ready['subscriptions']
     return process
 
 
@@ -124,8 +127,9 @@ def test_a_slow_or_frozen_subscriber_does_not_stall_the_others(ros_env, tmp_path
     node = None
     try:
         assert stuck.stdout.readline().strip() == 'ready'
-        # All three match the first silhouette topic before the first frame.
-        node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=3)
+        # Every subscription of the three is matched by the node before the first frame.
+        wanted = 1 + frozen.subscriptions + healthy.subscriptions
+        node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=wanted)
         time.sleep(4.0)  # mid-take: freeze a subscriber that was receiving
         os.kill(frozen.pid, signal.SIGSTOP)
         assert node.wait(60) == 0, node.log
@@ -147,26 +151,17 @@ def test_eight_subscribers_one_per_view_each_get_every_frame(ros_env, tmp_path):
     take_dir = write_demo_take(tmp_path / 'take', small_options(frames=80, views=tuple(range(8)),
                                                                 width=1004, height=1004))
     processes = [subscriber(ros_env, take_dir, 80, f'cam{view:02d}/') for view in range(8)]
-    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, start_paused=True)
-    control = Listener(ros_env, [], name='control')
+    # Messages published before a subscriber is matched are lost (DDS), so the node
+    # starts once its own publishers report all 16 subscriptions matched.
+    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=sum(
+        process.subscriptions for process in processes))
     try:
-        # Messages published before a subscriber is matched are lost (DDS), so
-        # start once the graph shows every view's subscriber and the node.
-        deadline = time.monotonic() + 30
-        while not all(control.node.count_subscribers(f'/mpi08/cam{view:02d}/silhouette') and
-                      control.node.count_publishers(f'/mpi08/cam{view:02d}/silhouette')
-                      for view in range(8)):
-            assert time.monotonic() < deadline, 'subscribers never appeared'
-            time.sleep(0.1)
-        time.sleep(1.0)
-        assert control.call(f'{NODE}/resume').success
         assert node.wait(90) == 0, node.log
         for view, process in enumerate(processes):
             counts = report(process)['counts']
             assert counts == {f'/mpi08/cam{view:02d}/camera_info': 80,
                               f'/mpi08/cam{view:02d}/silhouette': 80}, (view, counts)
     finally:
-        control.close()
         for process in processes:
             process.kill()
             process.wait(10)
@@ -218,11 +213,11 @@ def test_every_frame_reaches_a_subscriber_on_another_host(two_hosts, small_dir, 
     listener = subprocess.Popen(['ip', 'netns', 'exec', subscriber_host, sys.executable,
                                  str(SUBSCRIBER), str(small_dir), '24'],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-    assert json.loads(listener.stdout.readline())['ready']
+    ready = json.loads(listener.stdout.readline())
     node = subprocess.run(['ip', 'netns', 'exec', publisher_host, str(BIN / 'playback'),
                            '--ros-args', '-p', f'take_dir:={small_dir}', '-p',
-                           'wait_for_subscribers:=1'], env=env, capture_output=True, text=True,
-                          timeout=120)
+                           f'wait_for_subscribers:={ready["subscriptions"]}'], env=env,
+                          capture_output=True, text=True, timeout=120)
     assert node.returncode == 0, node.stderr
     counts = report(listener)['counts']
     assert set(counts.values()) == {24} and len(counts) == 13, counts

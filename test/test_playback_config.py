@@ -2,33 +2,62 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import pytest
 
 from mpi08_ros.cli.playback import configure_fastdds
-from mpi08_ros.playback.config import PARAMETERS, ConfigError, PlaybackConfig, config_from_values
-from mpi08_ros.playback.scheduler import Scheduler
+from mpi08_ros.errors import OptionError
+from mpi08_ros.options import PLAYBACK_OPTIONS, PLAYBACK_PARAMETERS, StreamOptions, TakeOptions
+from mpi08_ros.playback.config import PlaybackConfig, config_from_values, config_values
+from mpi08_ros.playback.scheduler import Scheduler, play_order
 
 
-def test_defaults_match_the_declared_parameters():
+def test_config_fields_are_the_declared_parameters_with_their_defaults():
     config = PlaybackConfig()
-    for spec in PARAMETERS:
-        value = getattr(config, spec.name)
-        assert value == (tuple(spec.default) if isinstance(spec.default, list) else spec.default)
+    own = [f.name for f in fields(PlaybackConfig) if f.name not in ('take', 'stream')]
+    assert own == ['take_dir'] + [option.name for option in PLAYBACK_OPTIONS]
+    values = config_values(config)
+    assert list(values) == [option.name for option in PLAYBACK_PARAMETERS]
+    for option in PLAYBACK_PARAMETERS:
+        assert values[option.name] == option.default, option.name
+    assert config_from_values(values) == config
+
+
+def test_config_round_trips_through_parameter_values():
+    config = config_from_values({'views': [3, 1], 'rate': 2, 'mesh_file': '/x/MeshModel.dat',
+                                 'world_frame': 'map', 'loop': True})
+    assert config.take == TakeOptions(views=(3, 1), mesh_file='/x/MeshModel.dat')
+    assert config.stream == StreamOptions(world_frame='map')
+    assert config.rate == 2.0 and config.loop
+    assert config_from_values(config_values(config)) == config
 
 
 @pytest.mark.parametrize('values, name', [
-    ({'rate': -1.0}, 'rate'), ({'rate': 0.0}, 'rate'), ({'orientations': 'raw'}, 'orientations'),
+    ({'rate': -1.0}, 'rate'), ({'rate': 0.0005}, 'rate'), ({'orientations': 'raw'},
+                                                           'orientations'),
     ({'start_frame': 5, 'end_frame': 2}, 'end_frame'), ({'qos_depth': 0}, 'qos_depth'),
     ({'views': [1, -2]}, 'views'), ({'up_axis': 'x'}, 'up_axis'), ({'loop': 'yes'}, 'loop'),
+    ({'up_axis': True}, 'up_axis'), ({'world_frame': 'a b'}, 'world_frame'),
 ])
 def test_bad_values_name_the_parameter(values, name):
-    with pytest.raises(ConfigError, match=f'^parameter {name}: '):
+    with pytest.raises(OptionError) as caught:
         config_from_values(values)
+    assert caught.value.name == name
 
 
-def test_good_values():
-    config = config_from_values({'rate': 2, 'views': [3, 1], 'end_frame': -1})
-    assert config.rate == 2.0 and config.views == (3, 1)
+def test_messages_say_what_is_allowed():
+    with pytest.raises(OptionError, match=r'must be >= 0.001, got 0.0005'):
+        config_from_values({'rate': 0.0005})
+    with pytest.raises(OptionError, match=r'expected one of .*got true \(YAML read the value '
+                       r'as a bool'):
+        config_from_values({'up_axis': True})
+
+
+def test_play_order_loops_and_counts():
+    items = [(i.count, i.index, i.loop_pass) for _, i in zip(range(5), play_order(3, 4, True))]
+    assert items == [(0, 3, 0), (1, 4, 0), (2, 3, 1), (3, 4, 1), (4, 3, 2)]
+    assert [i.index for i in play_order(3, 5, False)] == [3, 4, 5]
 
 
 def test_scheduler_deadlines_pause_resume_step_and_rate():

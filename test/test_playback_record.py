@@ -13,7 +13,7 @@ from mcap_ros2.decoder import DecoderFactory
 from mpi08_ros import open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
-from ros_helpers import NODE, Listener, NodeProcess, make_topics, stamp_ns
+from ros_helpers import Listener, NodeProcess, make_topics, stamp_ns
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -38,15 +38,16 @@ def test_recording_holds_exactly_the_published_bytes(ros_env, tmp_path, take_dir
     take = open_take(take_dir)
     _, topics = make_topics(take)
     out = tmp_path / 'live.mcap'
-    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, start_paused=True, record=out,
-                       record_compression='lz4')
     listener = Listener(ros_env, topics)
+    wall_before = time.time_ns()
+    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, record=out,
+                       record_compression='lz4',
+                       wait_for_subscribers=listener.frame_subscriptions)
     try:
         frame_topics = [name for name, _, role in topics if role == 'frame']
-        listener.wait_matched(frame_topics)
-        wall_before = time.time_ns()
-        assert listener.call(f'{NODE}/resume').success
         assert node.wait(30) == 0, node.log
+        assert listener.wait_for(lambda r: all(len(r[t]) == take.num_frames
+                                               for t in frame_topics))
         wall_after = time.time_ns()
         assert f'to {out}' in node.log
         summary, recorded = read(out)
@@ -72,10 +73,15 @@ def test_recording_holds_exactly_the_published_bytes(ros_env, tmp_path, take_dir
 def test_interrupted_recording_is_a_valid_mcap_with_frames_0_to_k(ros_env, tmp_path, take_dir,
                                                                  signum):
     take = open_take(take_dir)
+    _, topics = make_topics(take)
+    imu = [t for t in topics if t[0] == '/mpi08/imu/chest_neck']
+    listener = Listener(ros_env, imu)
     out = tmp_path / 'cut.mcap'
-    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, record=out, rate=0.25)
+    node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, record=out, rate=0.25,
+                       wait_for_subscribers=1)
     try:
-        time.sleep(2.5)  # 10 frames/s: the 40 frames take 4 s, so this is mid-take
+        # 10 frames/s: the 40 frames take 4 s; stop once a few have gone out.
+        assert listener.wait_for(lambda r: len(r['/mpi08/imu/chest_neck']) >= 5)
         node.signal(signum)
         assert node.wait(20) == 0, node.log
         summary, recorded = read(out)  # opens, indexed, with a summary
@@ -93,4 +99,5 @@ def test_interrupted_recording_is_a_valid_mcap_with_frames_0_to_k(ros_env, tmp_p
                 take.mask(0, index))
         assert not out.with_name(out.name + '.partial').exists()
     finally:
+        listener.close()
         node.close()

@@ -18,7 +18,7 @@ from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS
 from mpi08_ros.mapping.stream import TakeStream
 from mpi08_ros.recording import schemas
 from mpi08_ros.recording.convert import ConvertOptions, convert_take
-from mpi08_ros.recording.recorder import partial_path
+from mpi08_ros.recording.outputs import partial_path
 
 FRAME_NS = 25_000_000
 

@@ -1,7 +1,9 @@
-"""What every command shares: one-line errors, exit codes, warnings on stderr.
+"""What every command shares: the one error boundary, exit codes, option flags.
 
-Exit codes: 0 success, 1 invalid take or failed run (one plain line on stderr,
-no traceback), 2 usage (argparse), 130 interrupted.
+Exit codes: 0 success, 1 invalid take, refused option or failed output (one plain
+line on stderr, no traceback), 2 usage (argparse), 130 interrupted. Only
+:class:`~mpi08_ros.errors.Mpi08Error` becomes a one-line error: any other exception
+is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -9,14 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Iterable, Sequence
+from typing import Any
 
-from ..dataset import DatasetError, DatasetWarning
+from ..dataset import DatasetWarning
+from ..errors import Mpi08Error, OptionError
+from ..options import OPTIONS, Option, StreamOptions, TakeOptions
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-class CommandError(Exception):
-    """A run failed for a reason that is not the take's (disk full, bad option)."""
 
 
 def print_error(message: object) -> None:
@@ -30,24 +31,23 @@ def print_warnings(warnings: Iterable[DatasetWarning]) -> None:
         print(f'warning: {warning}', file=sys.stderr)
 
 
+def describe_error(exc: Mpi08Error) -> str:
+    """The one line a command prints for an error; options are named by their flag."""
+    if isinstance(exc, OptionError):
+        option = OPTIONS.get(exc.name)
+        name = option.flag if option is not None else exc.name
+        return f'{name}: {exc.problem}'
+    return str(exc)
+
+
 def run_main(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace], int],
              argv: Sequence[str] | None = None) -> int:
-    """Parse (usage errors exit 2), run, and translate known failures to exit 1."""
+    """Parse (usage errors exit 2), run, and turn our errors into one line and exit 1."""
     args = parser.parse_args(argv)
     try:
         return run(args)
-    except (DatasetError, CommandError, ValueError) as exc:
-        print_error(exc)
-        return EXIT_ERROR
-    except RuntimeError as exc:
-        from ..recording.mcap_writer import WriterError
-
-        if not isinstance(exc, WriterError):
-            raise
-        print_error(exc)
-        return EXIT_ERROR
-    except OSError as exc:
-        print_error(f'{exc.filename or ""}: {exc.strerror or exc}'.lstrip(': '))
+    except Mpi08Error as exc:
+        print_error(describe_error(exc))
         return EXIT_ERROR
     except KeyboardInterrupt:
         print_error('interrupted')
@@ -66,35 +66,68 @@ def views_argument(text: str) -> list[int]:
     return views
 
 
+def _checked(option: Option, convert: Callable[[str], Any]) -> Callable[[str], Any]:
+    """An argparse type that converts and then applies the option's own check."""
+    def parse(text: str) -> Any:
+        value = convert(text)
+        try:
+            return option.check(value)
+        except OptionError as exc:
+            raise argparse.ArgumentTypeError(exc.problem) from None
+    parse.__name__ = option.kind  # argparse names the type in its messages
+    return parse
+
+
+def add_option(parser: argparse.ArgumentParser, option: Option, **overrides: Any) -> None:
+    """The flag of one option: type, choices, default and help from the option."""
+    kwargs: dict[str, Any] = {'dest': option.name, 'help': option.help,
+                              'default': option.default}
+    if option.kind == 'bool':
+        kwargs['action'] = argparse.BooleanOptionalAction
+    elif option.choices:
+        kwargs['choices'] = option.choices
+    elif option.kind == 'int_array':
+        kwargs['type'] = views_argument
+        kwargs['metavar'] = 'N,N,...'
+    elif option.kind == 'string_array':
+        kwargs['nargs'] = '+'
+        kwargs['metavar'] = 'FILE'
+    elif option.kind == 'int':
+        kwargs['type'] = _checked(option, int)
+    elif option.kind == 'double':
+        kwargs['type'] = _checked(option, float)
+    if option.kind != 'bool' and option.default not in ('', []):
+        kwargs['help'] += f' (default: {option.default})'
+    kwargs.update(overrides)
+    parser.add_argument(option.flag, **kwargs)
+
+
+def add_options(parser: argparse.ArgumentParser, options: Iterable[Option]) -> None:
+    """The flags of several options."""
+    for option in options:
+        add_option(parser, option)
+
+
 def add_take_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options that select and interpret a take, shared by info and convert."""
+    """The take directory and the options that find and read a take."""
+    from ..options import TAKE_OPTIONS
+
     parser.add_argument('take_dir', help='take directory or MPI08 database root')
-    parser.add_argument('--take', help='take selector <actor>_<seq>_<take> (when several)')
-    parser.add_argument('--orientations', choices=('calibrated', 'global', 'aligned'),
-                        default='calibrated',
-                        help='IMU variant: SensorOrisTaSa (calibrated, default), '
-                        'SensorOrisTaSaOnlyGlobal (global), SensorOrisTa (aligned)')
-    parser.add_argument('--rle-order', choices=('column', 'row'), default='column',
-                        help='pixel order of the silhouette runs (default: column, MATLAB)')
-    parser.add_argument('--rle-layout', choices=('auto', 'A', 'B', 'C'), default='auto',
-                        help='run-length layout (default: auto-detect per file)')
-    parser.add_argument('--length-unit', choices=('auto', 'm', 'cm', 'mm'), default='auto',
-                        help='length unit of the mesh and calibration (default: auto)')
-    parser.add_argument('--up-axis', choices=('y', 'z'), default='y',
-                        help='world up axis handed to ROS: y as stored, z rotated (REP-103)')
-    parser.add_argument('--mesh-file', help='override: the MeshModel.dat to use')
-    parser.add_argument('--sensor-file', help='override: the SensorOris*.dat to use')
-    parser.add_argument('--projection-dir', help='override: directory of proj??.dat files')
-    parser.add_argument('--silhouette-files', nargs='+', metavar='FILE',
-                        help='override: the silhouette files to use')
+    add_options(parser, TAKE_OPTIONS)
 
 
-def open_take_from_args(args: argparse.Namespace, views: list[int] | None = None):
-    """open_take with the shared options."""
+def take_options(args: argparse.Namespace) -> TakeOptions:
+    """The TakeOptions the shared flags give."""
+    return TakeOptions.from_values(vars(args))
+
+
+def stream_options(args: argparse.Namespace) -> StreamOptions:
+    """The StreamOptions the shared flags give."""
+    return StreamOptions.from_values(vars(args))
+
+
+def open_take_from_args(args: argparse.Namespace, **changes: Any):
+    """open_take with the shared flags (and any changes)."""
     from ..dataset import open_take
 
-    return open_take(
-        args.take_dir, take=args.take, orientations=args.orientations, views=views,
-        rle_order=args.rle_order, rle_layout=args.rle_layout, length_unit=args.length_unit,
-        up_axis=args.up_axis, mesh_file=args.mesh_file, sensor_file=args.sensor_file,
-        projection_dir=args.projection_dir, silhouette_files=args.silhouette_files)
+    return open_take(args.take_dir, take_options(args), **changes)

@@ -12,13 +12,16 @@ import sys
 import time
 from pathlib import Path
 
+from ..options import COMPRESSION, END_FRAME, START_FRAME, STREAM_OPTIONS
 from ._common import (
     EXIT_OK,
+    add_option,
+    add_options,
     add_take_arguments,
     open_take_from_args,
     print_warnings,
     run_main,
-    views_argument,
+    stream_options,
 )
 
 
@@ -29,17 +32,12 @@ def parser() -> argparse.ArgumentParser:
         'messages) playable with ros2 bag play and Foxglove.')
     add_take_arguments(p)
     p.add_argument('-o', '--output', required=True, help='output .mcap file')
-    p.add_argument('--views', type=views_argument, help='views to convert, e.g. 0,1,3 '
-                   '(default: all)')
-    p.add_argument('--start-frame', type=int, default=0, help='first frame (default 0)')
-    p.add_argument('--end-frame', type=int, default=-1,
-                   help='last frame, inclusive (default -1: the last)')
-    p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
-                   help='chunk compression (default zstd)')
+    add_options(p, STREAM_OPTIONS)
+    add_options(p, (START_FRAME, END_FRAME))
+    add_option(p, COMPRESSION)
     p.add_argument('--stamp-origin', type=float, default=None, metavar='SECONDS',
                    help='header stamp of the first frame, seconds since 1970 '
                    '(default 1275350400 = 2010-06-01, fixed for reproducible files)')
-    p.add_argument('--world-frame', default='mpi08_world', help='world frame id')
     p.add_argument('--quiet', action='store_true', help='no progress bar and no summary')
     return p
 
@@ -62,13 +60,13 @@ def run(args: argparse.Namespace) -> int:
     from ..dataset import frame_range
     from ..recording.convert import ConvertOptions, convert_take
 
-    take = open_take_from_args(args, views=args.views)
+    take = open_take_from_args(args)
     if not args.quiet:
         print_warnings(take.warnings)
     origin = DEFAULT_ORIGIN_NS if args.stamp_origin is None else round(args.stamp_origin * 1e9)
     options = ConvertOptions(start_frame=args.start_frame, end_frame=args.end_frame,
                              compression=args.compression, stamp_origin_ns=origin,
-                             world_frame=args.world_frame)
+                             stream=stream_options(args))
     start, end = frame_range(take.num_frames, args.start_frame, args.end_frame)
     frames = end - start + 1
     bar = _progress_bar(frames, args.quiet)

@@ -59,8 +59,8 @@ def summary(take) -> dict:
         'length_unit': {'unit': take.length_unit.unit, 'reason': take.length_unit.reason},
         'up_axis': take.world.up_axis,
         'calibration': {f'{view:02d}': {'p_relative_error': take.cameras[view].p_error,
-                                        'centre_m': (take.cameras[view].centre *
-                                                     take.length_unit.scale).tolist()}
+                                        'centre_m': take.world.points(
+                                            take.cameras[view].centre).tolist()}
                         for view in take.views},
         'rle': {f'{view:02d}': {'layout': take.silhouettes[view].layout,
                                 'order': take.silhouettes[view].order}
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     """Print the take's summary; list the takes at a root with several."""
     from ..dataset import scan
 
-    if args.take is None and args.silhouette_files is None:
+    if not args.take and not args.silhouette_files:
         takes = scan(args.take_dir).take_ids()
         if len(takes) > 1:
             if args.json:

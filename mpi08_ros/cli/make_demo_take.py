@@ -1,12 +1,47 @@
-"""``make_demo_take OUT_DIR``: write the built-in synthetic take in the real formats."""
+"""``make_demo_take OUT_DIR``: write the built-in synthetic take in the real formats.
+
+The take is written to a staging directory beside OUT_DIR and moved into place at
+the end, so an interrupted or failed run leaves nothing half-written. OUT_DIR may
+be missing, empty, or a take an earlier ``make_demo_take`` wrote (it is replaced);
+anything else is refused, so no real take is ever overwritten.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import sys
 from pathlib import Path
 
+from ..errors import OutputError
+from ..options import RLE_LAYOUTS, RLE_ORDERS
+from ..recording.outputs import describe_write_error
 from ._common import EXIT_OK, run_main, views_argument
+
+#: Marks a directory written by make_demo_take (so a rerun may replace it).
+MARKER = '.mpi08_demo_take'
+
+
+def _frames(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError('must be at least 1')
+    return value
+
+
+def _side(text: str) -> int:
+    value = int(text)
+    if value < 16:
+        raise argparse.ArgumentTypeError('must be at least 16 pixels')
+    return value
+
+
+def _views(text: str) -> list[int]:
+    views = views_argument(text)
+    if not views:
+        raise argparse.ArgumentTypeError('name at least one view')
+    return views
 
 
 def parser() -> argparse.ArgumentParser:
@@ -17,32 +52,56 @@ def parser() -> argparse.ArgumentParser:
         'humanoid mesh with skeleton, calibrated cameras, silhouettes of the projected '
         'mesh and five IMUs in all three calibration variants.')
     p.add_argument('out_dir', help='directory to write (created if missing)')
-    p.add_argument('--frames', type=int, default=80, help='frames (default 80: 2 s at 40 fps)')
-    p.add_argument('--views', type=views_argument, default=[0, 1, 2, 3],
+    p.add_argument('--frames', type=_frames, default=80,
+                   help='frames (default 80: 2 s at 40 fps)')
+    p.add_argument('--views', type=_views, default=[0, 1, 2, 3],
                    help='views to write, e.g. 0,1,2,3 (default)')
-    p.add_argument('--size', type=int, nargs=2, metavar=('W', 'H'), default=(1004, 1004),
+    p.add_argument('--size', type=_side, nargs=2, metavar=('W', 'H'), default=(1004, 1004),
                    help='image size (default 1004 1004, as MPI08)')
-    p.add_argument('--rle-layout', choices=('A', 'B', 'C'), default='A')
-    p.add_argument('--rle-order', choices=('column', 'row'), default='column')
+    p.add_argument('--rle-layout', choices=RLE_LAYOUTS, default='A')
+    p.add_argument('--rle-order', choices=RLE_ORDERS, default='column')
     p.add_argument('--mat-version', choices=('5', '7.3'), default='5')
     return p
 
 
+def _check_target(out: Path) -> None:
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise OutputError(out, f'cannot write the demo take to {out}: it is not a directory')
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
+        raise OutputError(out, f'refusing to write the demo take into {out}: it is not empty '
+                          f'and was not written by make_demo_take')
+
+
+def write_take(out: Path, options) -> None:
+    """Write the demo take to ``out`` atomically (see the module docstring)."""
+    from ..demo.synthetic import write_demo_take
+
+    _check_target(out)
+    staging = out.with_name(f'{out.name}.{os.getpid()}.partial')
+    previous = out.with_name(f'{out.name}.{os.getpid()}.previous')
+    try:
+        write_demo_take(staging, options)  # creates missing parent directories
+        (staging / MARKER).write_text('written by mpi08_ros make_demo_take\n')
+        if out.exists():
+            out.rename(previous)
+        staging.rename(out)
+    except OSError as exc:
+        raise OutputError(out, f'writing {out} failed: {describe_write_error(exc)}') from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        shutil.rmtree(previous, ignore_errors=True)
+
+
 def run(args: argparse.Namespace) -> int:
     """Write the take; print where it went."""
-    from ..demo.synthetic import DemoOptions, write_demo_take
+    from ..demo.synthetic import DemoOptions
 
-    if args.frames < 1:
-        raise ValueError('--frames must be at least 1')
-    if not args.views:
-        raise ValueError('--views must name at least one view')
     width, height = args.size
-    if width < 16 or height < 16:
-        raise ValueError('--size must be at least 16 x 16')
     options = DemoOptions(frames=args.frames, views=tuple(args.views), width=width,
                           height=height, rle_layout=args.rle_layout, rle_order=args.rle_order,
                           mat_version=args.mat_version)
-    out = write_demo_take(Path(args.out_dir), options)
+    out = Path(args.out_dir)
+    write_take(out, options)
     print(f'wrote demo take {options.take_id} ({options.frames} frames, views '
           f'{list(options.views)}, {width}x{height}) to {out}')
     return EXIT_OK

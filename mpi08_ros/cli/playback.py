@@ -3,33 +3,45 @@
 Usage: ``playback [--ros-args -p take_dir:=... -p rate:=2.0 ...]`` or
 ``ros2 run mpi08_ros playback --ros-args ...``. Ctrl-C / SIGTERM stop cleanly
 (the current frame is finished and a recording finalised) with exit 0; a bad
-parameter or an invalid take is logged in one line and exits 1.
+parameter, an invalid take or an output that cannot be written is logged in one
+line and exits 1.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import signal
 import sys
 import threading
+from collections.abc import MutableMapping
 from pathlib import Path
 
+from ..options import PLAYBACK_PARAMETERS, Option, describe_value
 from ._common import EXIT_ERROR
+
+
+def _default_text(option: Option) -> str:
+    return f"'{option.default}'" if option.kind == 'string' else describe_value(option.default)
+
+
+def parameter_table() -> str:
+    """The parameter table of ``playback --help``: one line per parameter."""
+    lines = []
+    for option in PLAYBACK_PARAMETERS:
+        allowed = f' [{" | ".join(option.choices)}]' if option.choices else ''
+        lines.append(f'  {option.name:<30} {option.kind:<12} default {_default_text(option):<14} '
+                     f'{option.help}{allowed}')
+    return '\n'.join(lines) + '\n'
 
 
 def parser() -> argparse.ArgumentParser:
     """The non-ROS command line (only --help); parameters come as ROS arguments."""
-    from ..playback.node import print_parameters
-
-    table = io.StringIO()
-    print_parameters(table)
     return argparse.ArgumentParser(
         prog='playback', formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Play an MPI08 take as ROS 2 topics (IMU, camera_info, silhouettes, mesh) '
         'at its frame rate, like ros2 bag play.',
-        epilog='parameters (--ros-args -p name:=value):\n' + table.getvalue() +
+        epilog='parameters (--ros-args -p name:=value):\n' + parameter_table() +
         '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)')
 
 
@@ -37,7 +49,7 @@ _DDS_SETTINGS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FIL
                  'FASTDDS_BUILTIN_TRANSPORTS')
 
 
-def configure_fastdds(environ=os.environ) -> str | None:
+def configure_fastdds(environ: MutableMapping[str, str] = os.environ) -> str | None:
     """Use our large-shared-memory Fast DDS profile unless the user configured DDS.
 
     Returns the profile path when it was applied. Must run before rclpy.init.
@@ -59,8 +71,7 @@ def run(argv: list[str]) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from ..dataset import DatasetError
-    from ..playback.config import ConfigError
+    from ..errors import Mpi08Error, OptionError
     from ..playback.node import NODE_NAME, PlaybackNode
 
     # Our own handlers, so that a signal lets the current frame finish and the
@@ -77,8 +88,11 @@ def run(argv: list[str]) -> int:
     node = None
     try:
         try:
-            node = PlaybackNode(stop)
-        except (ConfigError, DatasetError, ValueError, OSError) as exc:
+            node = PlaybackNode(stop=stop)
+        except OptionError as exc:
+            logger.error(f'parameter {exc.name}: {exc.problem}')
+            return EXIT_ERROR
+        except Mpi08Error as exc:
             logger.error(str(exc))
             return EXIT_ERROR
         executor = SingleThreadedExecutor()

@@ -18,6 +18,7 @@ from .errors import (
 from .mesh import Mesh, read_mesh
 from .sensors import VARIANTS, SensorStream, read_sensor_stream, sanitize_sensor_names
 from .silhouettes import Silhouettes, parse_silhouette_name, read_silhouettes
+from ..options import TakeOptions
 from .take import Frame, FrameRangeError, SourceFile, Take, frame_range, open_take
 from .world import LengthUnit, WorldConvention, decide_length_unit
 
@@ -25,7 +26,8 @@ __all__ = [
     'Camera', 'CameraFormatError', 'DatasetError', 'DatasetWarning', 'DiscoveryError', 'Frame',
     'FrameRangeError', 'frame_range',
     'Inventory', 'LengthUnit', 'Mesh', 'MeshFormatError', 'SensorFormatError', 'SensorStream',
-    'SilhouetteError', 'Silhouettes', 'SourceFile', 'Take', 'TakeFiles', 'VARIANTS',
+    'SilhouetteError', 'Silhouettes', 'SourceFile', 'Take', 'TakeFiles', 'TakeOptions',
+    'VARIANTS',
     'WorldConvention', 'decide_length_unit', 'open_take', 'parse_silhouette_name',
     'read_camera', 'read_mesh', 'read_sensor_stream', 'read_silhouettes',
     'sanitize_sensor_names', 'scan', 'select_take',

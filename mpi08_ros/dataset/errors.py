@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import Mpi08Error
+
 
 def _location(path: Path | str | None, line: int | None, frame: int | None) -> str:
     where = str(path) if path is not None else '<input>'
@@ -20,7 +22,7 @@ def _location(path: Path | str | None, line: int | None, frame: int | None) -> s
     return where
 
 
-class DatasetError(Exception):
+class DatasetError(Mpi08Error):
     """A take's file is unreadable, malformed or inconsistent.
 
     Attributes:

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-LAYOUTS = ('A', 'B', 'C')
-ORDERS = ('column', 'row')
+from ..options import RLE_LAYOUTS, RLE_ORDERS
+
+LAYOUTS = RLE_LAYOUTS
+ORDERS = RLE_ORDERS
 #: When several layouts fit every frame of a file, the first of these is taken:
 #: B over A (A would put the person on the image corner in every frame), and C
 #: over A (A would make every frame all-person).

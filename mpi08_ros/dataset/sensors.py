@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..options import ORIENTATIONS
 from ._text import Source, parse_floats, read_text, source_path, token_lines
 from .errors import DatasetWarning, SensorFormatError
 
@@ -28,7 +29,8 @@ VARIANT_PREFIXES: tuple[tuple[str, str], ...] = (
     ('SensorOrisTaSa', 'calibrated'),
     ('SensorOrisTa', 'aligned'),
 )
-VARIANTS = ('calibrated', 'global', 'aligned')
+#: The variants, in the order the ``orientations`` option lists them.
+VARIANTS = ORIENTATIONS.choices
 
 #: Quaternions whose norm is off by more than this are renormalised (warning).
 NORM_TOLERANCE = 1e-3

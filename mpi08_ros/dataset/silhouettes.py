@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..options import RLE_LAYOUT, RLE_ORDER
 from . import matv5, rle
 from ._text import COMMENT_MARKS, parse_ints, read_source_bytes
 from .errors import DatasetWarning, SilhouetteError
@@ -401,10 +402,8 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
             or line.
     """
     path = Path(path)
-    if layout not in ('auto',) + rle.LAYOUTS:
-        raise ValueError(f'rle layout must be auto, A, B or C, not {layout!r}')
-    if order not in rle.ORDERS:
-        raise ValueError(f'rle order must be column or row, not {order!r}')
+    layout = RLE_LAYOUT.check(layout)
+    order = RLE_ORDER.check(order)
     if view is None:
         name = parse_silhouette_name(path.name)
         view = name.view if name else None

@@ -5,16 +5,19 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..errors import OptionError
+from ..options import VIEWS, TakeOptions
 from .cameras import Camera, read_camera
-from .discovery import TakeFiles, scan, select_take
-from .errors import DatasetError, DatasetWarning, DiscoveryError
+from .discovery import Inventory, TakeFiles, scan, select_take
+from .errors import DatasetError, DatasetWarning
 from .mesh import Mesh, read_mesh
-from .sensors import VARIANTS, SensorStream, read_sensor_stream
+from .sensors import SensorStream, read_sensor_stream
 from .silhouettes import Silhouettes, read_silhouettes
 from .world import LengthUnit, WorldConvention, decide_length_unit
 
@@ -70,6 +73,9 @@ class Take:
         length_unit: the length unit decision.
         world: dataset world to ROS world conversion (metres, up axis).
         warnings: everything suspicious found while reading.
+        options: the options the take was opened with.
+        inputs: every database file found under the searched directory (and the
+            overrides): what no output may overwrite.
     """
 
     files: TakeFiles
@@ -84,6 +90,8 @@ class Take:
     length_unit: LengthUnit
     world: WorldConvention
     warnings: tuple[DatasetWarning, ...]
+    options: TakeOptions = field(default_factory=TakeOptions)
+    inputs: tuple[Path, ...] = ()
 
     @property
     def take_id(self) -> str:
@@ -136,12 +144,8 @@ class Take:
             raise IndexError(f'frame {frame} out of range 0..{self.num_frames - 1}')
 
 
-class FrameRangeError(ValueError):
-    """A frame range outside the take; ``bound`` says which end is wrong."""
-
-    def __init__(self, bound: str, message: str) -> None:
-        self.bound = bound  # 'start' or 'end'
-        super().__init__(message)
+class FrameRangeError(OptionError):
+    """A frame range outside the take; ``name`` is ``start_frame`` or ``end_frame``."""
 
 
 def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
@@ -153,87 +157,94 @@ def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
     """
     last = num_frames - 1 if end == -1 else end
     if start < 0:
-        raise FrameRangeError('start', f'start frame {start} is negative')
+        raise FrameRangeError('start_frame', f'{start} is negative')
     if start > num_frames - 1:
-        raise FrameRangeError('start', f'start frame {start} is past the last frame '
-                              f'{num_frames - 1}')
+        raise FrameRangeError('start_frame', f'{start} is past the last frame {num_frames - 1}')
     if end < -1 or last > num_frames - 1:
-        raise FrameRangeError('end', f'end frame {end} is outside the take (frames '
+        raise FrameRangeError('end_frame', f'{end} is outside the take (frames '
                               f'0..{num_frames - 1}, or -1 for the last)')
     if last < start:
-        raise FrameRangeError('end', f'end frame {end} is before start frame {start}')
+        raise FrameRangeError('end_frame', f'{end} is before start frame {start}')
     return start, last
 
 
-def open_take(
-    path: Path | str,
-    *,
-    take: str | None = None,
-    orientations: str = 'calibrated',
-    views: list[int] | tuple[int, ...] | None = None,
-    rle_order: str = 'column',
-    rle_layout: str = 'auto',
-    length_unit: str = 'auto',
-    up_axis: str = 'y',
-    fps: float | None = None,
-    mesh_file: Path | str | None = None,
-    sensor_file: Path | str | None = None,
-    projection_dir: Path | str | None = None,
-    silhouette_files: list[Path | str] | None = None,
-) -> Take:
+def open_take(path: Path | str, options: TakeOptions | None = None, **changes: Any) -> Take:
     """Find, read and check a take under ``path`` (a take folder or the database root).
 
     Args:
         path: directory to search recursively.
-        take: ``<actor>_<seq>_<take>`` selector, needed when several takes exist.
-        orientations: ``calibrated`` (SensorOrisTaSa, default), ``global``
-            (SensorOrisTaSaOnlyGlobal) or ``aligned`` (SensorOrisTa).
-        views: views to use (default: every view with silhouettes and calibration).
-        rle_order: ``column`` (MATLAB ``img(:)``) or ``row``.
-        rle_layout: ``auto``, ``A``, ``B`` or ``C`` (see :mod:`.rle`).
-        length_unit: ``auto``, ``m``, ``cm`` or ``mm``.
-        up_axis: ``y`` (as stored) or ``z`` (REP-103).
-        fps: frame rate override (default: the files' ``samplingRate``).
-        mesh_file, sensor_file, projection_dir, silhouette_files: overrides.
+        options: how to find and read the take (default :class:`TakeOptions`()).
+        **changes: :class:`TakeOptions` fields replacing those of ``options``, e.g.
+            ``open_take(root, take='ab_walk_01', orientations='global')``:
+            ``take`` (``<actor>_<seq>_<take>``, needed when several takes exist),
+            ``orientations`` (``calibrated`` = SensorOrisTaSa, default; ``global`` =
+            SensorOrisTaSaOnlyGlobal; ``aligned`` = SensorOrisTa), ``views``,
+            ``rle_order``, ``rle_layout``, ``length_unit``, ``up_axis``, ``fps`` and the
+            file overrides ``mesh_file``, ``sensor_file``, ``projection_dir``,
+            ``silhouette_files``.
 
     Raises:
         DatasetError: a subclass naming the file and line or frame.
-        ValueError: an option outside its allowed values.
+        OptionError: an option outside its allowed values, naming it.
     """
-    if orientations not in VARIANTS:
-        raise ValueError(f'orientations must be one of {", ".join(VARIANTS)}, not '
-                         f'{orientations!r}')
-    if fps is not None and not fps > 0:
-        raise ValueError(f'fps must be > 0, not {fps!r}')
-    WorldConvention(1.0, up_axis)  # validates up_axis before any file is read
+    options = options or TakeOptions()
+    if changes:
+        options = replace(options, **changes)  # validates the changed values
     root = Path(path)
-    files = select_take(scan(root), take, orientations=orientations, mesh_file=mesh_file,
-                        sensor_file=sensor_file, projection_dir=projection_dir,
-                        silhouette_files=silhouette_files)
+    inventory = scan(root)
+    files = select_take(inventory, options.take, orientations=options.orientations,
+                        mesh_file=options.mesh_file, sensor_file=options.sensor_file,
+                        projection_dir=options.projection_dir,
+                        silhouette_files=list(options.silhouette_files) or None)
     warnings = list(files.warnings)
-
-    usable = sorted(files.silhouettes)
-    if views:
-        unknown = sorted(set(views) - set(usable))
-        if unknown:
-            raise DiscoveryError(root, f'views {unknown} are not usable views of take '
-                                 f'{files.take_id} (usable: {usable})')
-        usable = sorted(set(views))
+    usable = _usable_views(files, options.views, root)
 
     mesh = read_mesh(files.mesh)
     warnings += mesh.warnings
-    sensors = read_sensor_stream(files.sensors[orientations])
+    sensors = read_sensor_stream(files.sensors[options.orientations])
     warnings += sensors.warnings
     cameras = {}
     silhouettes = {}
     for view in usable:
         cameras[view] = read_camera(files.projections[view], view=view)
         warnings += cameras[view].warnings
-        silhouettes[view] = read_silhouettes(files.silhouettes[view], layout=rle_layout,
-                                             order=rle_order, view=view)
+        silhouettes[view] = read_silhouettes(files.silhouettes[view], layout=options.rle_layout,
+                                             order=options.rle_order, view=view)
         warnings += silhouettes[view].warnings
 
-    counts = {f'view {view}': silhouettes[view].num_frames for view in usable}
+    num_frames = _common_length(silhouettes, sensors, root, warnings)
+    fps = options.fps or _frame_rate(silhouettes, root, warnings)
+    sizes = {view: (silhouettes[view].width, silhouettes[view].height) for view in usable}
+    if len(set(sizes.values())) > 1:
+        warnings.append(DatasetWarning(root, f'views have different image sizes {sizes}'))
+
+    unit = decide_length_unit(mesh.bounding_box_extent(), options.length_unit)
+    if unit.guessed:
+        warnings.append(DatasetWarning(files.mesh, f'length unit: {unit.reason}'))
+    return Take(
+        files=files, mesh=mesh, cameras=cameras, silhouettes=silhouettes, sensors=sensors,
+        orientation_variant=options.orientations, views=tuple(usable), fps=float(fps),
+        num_frames=num_frames, length_unit=unit,
+        world=WorldConvention(unit.scale, options.up_axis), warnings=tuple(warnings),
+        options=options, inputs=_input_files(inventory, files),
+    )
+
+
+def _usable_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list[int]:
+    usable = sorted(files.silhouettes)
+    if not views:
+        return usable
+    unknown = sorted(set(views) - set(usable))
+    if unknown:
+        raise VIEWS.error(f'{unknown} are not usable views of take {files.take_id} under '
+                          f'{root} (usable: {usable})')
+    return sorted(set(views))
+
+
+def _common_length(silhouettes: dict[int, Silhouettes], sensors: SensorStream, root: Path,
+                   warnings: list[DatasetWarning]) -> int:
+    """The take's length: the shortest stream (with a warning when they differ)."""
+    counts = {f'view {view}': s.num_frames for view, s in silhouettes.items()}
     counts[sensors.path.name] = sensors.num_frames
     num_frames = min(counts.values())
     if len(set(counts.values())) > 1:
@@ -242,24 +253,25 @@ def open_take(
                                        f'shortest, {num_frames} frames'))
     if num_frames == 0:
         raise DatasetError(sensors.path, 'the take has no frames')
+    return num_frames
 
-    rates = {view: silhouettes[view].sampling_rate for view in usable}
-    if fps is None:
-        fps = rates[usable[0]] or DEFAULT_FPS
-        if len(set(rates.values())) > 1:
-            warnings.append(DatasetWarning(root, f'views disagree on samplingRate {rates}; '
-                                           f'using {fps:g} fps'))
-    sizes = {view: (silhouettes[view].width, silhouettes[view].height) for view in usable}
-    if len(set(sizes.values())) > 1:
-        warnings.append(DatasetWarning(root, f'views have different image sizes {sizes}'))
 
-    unit = decide_length_unit(mesh.bounding_box_extent(), length_unit)
-    if unit.guessed:
-        warnings.append(DatasetWarning(files.mesh, f'length unit: {unit.reason}'))
-    return Take(
-        files=files, mesh=mesh, cameras=cameras, silhouettes=silhouettes, sensors=sensors,
-        orientation_variant=orientations, views=tuple(usable), fps=float(fps),
-        num_frames=num_frames, length_unit=unit, world=WorldConvention(unit.scale, up_axis),
-        warnings=tuple(warnings),
-    )
+def _frame_rate(silhouettes: dict[int, Silhouettes], root: Path,
+                warnings: list[DatasetWarning]) -> float:
+    """The files' samplingRate (MPI08: 40), with a warning when views disagree."""
+    rates = {view: s.sampling_rate for view, s in silhouettes.items()}
+    fps = next(iter(rates.values())) or DEFAULT_FPS
+    if len(set(rates.values())) > 1:
+        warnings.append(DatasetWarning(root, f'views disagree on samplingRate {rates}; '
+                                       f'using {fps:g} fps'))
+    return fps
 
+
+def _input_files(inventory: Inventory, files: TakeFiles) -> tuple[Path, ...]:
+    """Every database file found under the root, and the take's (override) files."""
+    found = list(inventory.meshes) + [p for paths in inventory.sensors.values() for p in paths]
+    found += [p for paths in inventory.projections.values() for p in paths]
+    found += [p for p, _ in inventory.silhouettes]
+    found += [files.mesh, *files.sensors.values(), *files.projections.values(),
+              *files.silhouettes.values()]
+    return tuple(sorted(set(found)))

@@ -13,10 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-LENGTH_UNITS = {'m': 1.0, 'cm': 0.01, 'mm': 0.001}
+from ..options import LENGTH_SCALES, LENGTH_UNIT, UP_AXIS
+
+LENGTH_UNITS = LENGTH_SCALES
 #: Largest bounding-box extent (in file units) of a person, per unit.
 _PERSON_EXTENT = (('mm', 1000.0, 2500.0), ('cm', 100.0, 250.0), ('m', 1.0, 2.5))
-UP_AXES = ('y', 'z')
+UP_AXES = UP_AXIS.choices
 
 #: +90 degrees about x: y-up world to z-up world.
 _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -46,9 +48,8 @@ def decide_length_unit(extent: float, requested: str = 'auto') -> LengthUnit:
     ``auto``: 1000-2500 units is millimetres, 100-250 centimetres, 1-2.5 metres;
     anything else is taken as metres and flagged ``guessed``.
     """
+    requested = LENGTH_UNIT.check(requested)
     if requested != 'auto':
-        if requested not in LENGTH_UNITS:
-            raise ValueError(f'length unit must be auto, m, cm or mm, not {requested!r}')
         return LengthUnit(requested, LENGTH_UNITS[requested], f'{requested} (given)')
     for unit, low, high in _PERSON_EXTENT:
         if low <= extent <= high:
@@ -92,8 +93,7 @@ class WorldConvention:
     up_axis: str = 'y'
 
     def __post_init__(self) -> None:
-        if self.up_axis not in UP_AXES:
-            raise ValueError(f'up axis must be y or z, not {self.up_axis!r}')
+        UP_AXIS.check(self.up_axis)
 
     @property
     def rotation(self) -> np.ndarray:

@@ -187,8 +187,13 @@ def _encode_into(writer: CdrWriter, msg, plan, marks: Iterable[str] = (),
         encode(writer, getattr(msg, name))
 
 
+def wire_length(length: int) -> int:
+    """Serialised payloads travel padded with zeros to a multiple of 4 bytes."""
+    return length + (-length % 4)
+
+
 def _pad_to_wire(buffer: bytearray) -> bytes:
-    buffer += bytes(-len(buffer) % 4)
+    buffer += bytes(wire_length(len(buffer)) - len(buffer))
     return bytes(buffer)
 
 
@@ -212,5 +217,86 @@ def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:
 
 #: Header.stamp is the first field of every stamped message: int32 sec at byte 4,
 #: uint32 nanosec at byte 8 (after the 4-byte encapsulation header).
-STAMP_OFFSET = _HEADER
-STAMP = struct.Struct('<iI')
+_STAMP_OFFSET = _HEADER
+_STAMP = struct.Struct('<iI')
+_COUNT = struct.Struct('<I')
+NS_PER_S = 1_000_000_000
+
+
+def _pack_stamp(buffer: bytearray | memoryview, stamp_ns: int) -> None:
+    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    _STAMP.pack_into(buffer, _STAMP_OFFSET, sec, nanosec)
+
+
+def _check_stamped(msg: Any) -> None:
+    names = list(type(msg).get_fields_and_field_types())
+    if not names or names[0] != 'header':
+        raise ValueError(f'{type(msg).__name__} has no header first: not a stamped message')
+
+
+class MessageTemplate:
+    """The CDR bytes of one stamped message, re-used with per-use values patched in.
+
+    Owns the layout knowledge callers would otherwise repeat: where the header's
+    stamp sits, where named top-level fields start, and the wire padding.
+
+    Args:
+        msg: a message instance whose first field is ``header``.
+        fields: top-level fields whose byte offsets :meth:`set` may patch; each
+            must have a fixed size (e.g. ``orientation``: 4 float64).
+    """
+
+    __slots__ = ('_buffer', '_offsets')
+
+    def __init__(self, msg: Any, fields: Iterable[str] = ()) -> None:
+        _check_stamped(msg)
+        data, self._offsets = serialize_marked(msg, fields)
+        self._buffer = bytearray(data)
+
+    def set_stamp(self, stamp_ns: int) -> None:
+        """Set ``header.stamp`` (integer nanoseconds since the epoch)."""
+        _pack_stamp(self._buffer, stamp_ns)
+
+    def set(self, field: str, packer: struct.Struct, *values: Any) -> None:
+        """Overwrite a marked field's bytes with ``packer.pack(*values)``."""
+        packer.pack_into(self._buffer, self._offsets[field], *values)
+
+    def to_bytes(self) -> bytes:
+        """The message's current bytes (a copy)."""
+        return bytes(self._buffer)
+
+
+class BlobTemplate:
+    """A stamped message ending in a ``uint8[]`` of fixed length (``Image.data``),
+    written straight into a caller's buffer (e.g. a reserved MCAP chunk region).
+
+    Args:
+        msg: the message with ``field`` empty; ``field`` must be its last field.
+        field: the byte-sequence field.
+        length: the number of bytes it will hold.
+
+    Attributes:
+        size: the message's wire length in bytes (padded).
+    """
+
+    __slots__ = ('_prefix', 'length', 'size')
+
+    def __init__(self, msg: Any, field: str, length: int) -> None:
+        _check_stamped(msg)
+        names = list(type(msg).get_fields_and_field_types())
+        if names[-1] != field or len(getattr(msg, field)):
+            raise ValueError(f'{field} must be the last field of {type(msg).__name__} and empty')
+        data, offsets = serialize_marked(msg, [field])
+        self._prefix = data[:offsets[field]] + _COUNT.pack(length)
+        self.length = length
+        self.size = wire_length(len(self._prefix) + length)
+
+    def fill(self, buffer: bytearray | memoryview, stamp_ns: int) -> np.ndarray:
+        """Write the message into ``buffer`` (``size`` bytes) but for the blob's bytes;
+        returns a (length,) uint8 view of them for the caller to fill. Delete the view
+        before releasing ``buffer``."""
+        head = len(self._prefix)
+        buffer[:head] = self._prefix
+        _pack_stamp(buffer, stamp_ns)
+        buffer[head + self.length:self.size] = bytes(self.size - head - self.length)
+        return np.frombuffer(buffer, dtype=np.uint8, count=self.length, offset=head)

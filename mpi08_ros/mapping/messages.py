@@ -32,9 +32,14 @@ def _header(stamp: Time, frame_id: str) -> Header:
     return Header(stamp=stamp, frame_id=frame_id)
 
 
+def xyzw(q_wxyz: np.ndarray | tuple | list) -> np.ndarray:
+    """(..., 4) quaternions stored (w, x, y, z), as MPI08 does, in ROS order (x, y, z, w)."""
+    return np.asarray(q_wxyz, dtype=np.float64)[..., [1, 2, 3, 0]]
+
+
 def ros_quaternion(q_wxyz) -> Quaternion:
-    """geometry_msgs/Quaternion from a (w, x, y, z) array: reordered to x, y, z, w."""
-    w, x, y, z = (float(c) for c in q_wxyz)
+    """geometry_msgs/Quaternion from a (w, x, y, z) array."""
+    x, y, z, w = xyzw(q_wxyz).tolist()
     return Quaternion(x=x, y=y, z=z, w=w)
 
 

@@ -8,7 +8,6 @@ image_transport camera subscribers pair them.
 
 from __future__ import annotations
 
-DEFAULT_WORLD_FRAME = 'mpi08_world'
 MESH_TOPIC = 'mpi08/mesh'
 SKELETON_TOPIC = 'mpi08/skeleton'
 CLOCK_TOPIC = '/clock'

@@ -1,22 +1,23 @@
 """The ``playback`` node: a take as live ROS 2 topics, on a steady clock.
 
-Thin by design: parameters are read once into a :class:`PlaybackConfig`, the
-timing lives in the pure :class:`Scheduler`, the messages come serialised from
-:class:`TakeStream`, and recording goes through the shared :class:`TakeRecorder`.
+Thin by design: the configuration is a :class:`PlaybackConfig` read from the node's
+parameters, the timing is the pure :class:`Scheduler`, the messages come serialised
+from :class:`TakeStream`, and recording goes through the shared :class:`TakeRecorder`.
 The node owns the threads: a prefetch worker that decodes frames ahead of their
-deadlines, the playback thread that publishes on absolute monotonic deadlines
-(``threading.Event.wait``, not a ROS timer, so it neither stalls under
-``use_sim_time`` nor drifts), and a recording thread off the publish path.
+deadlines in the scheduler's play order, the playback thread that publishes on
+absolute monotonic deadlines (``threading.Event.wait``, not a ROS timer, so it
+neither stalls under ``use_sim_time`` nor drifts), and a recording thread off the
+publish path.
 """
 
 from __future__ import annotations
 
-import os
 import queue
-import sys
 import threading
 import time
+import traceback
 from pathlib import Path
+from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -29,26 +30,30 @@ from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.publisher import Publisher
 from std_srvs.srv import Trigger
 
-from .. import __version__
-from ..dataset import FrameRangeError, frame_range, open_take
+from ..dataset import Take, frame_range, open_take
+from ..errors import Mpi08Error, OptionError
 from ..mapping.stamps import frame_stamp_ns
-from ..mapping.stream import CLOCK, TakeStream, tf_available
+from ..mapping.stream import TakeStream
+from ..mapping.topics import CLOCK, FRAME
+from ..options import RATE, Option
 from ..recording.recorder import (
     TakeRecorder,
     calibration_attachments,
     provenance,
-    qos_for,
     recorded_topics,
 )
-from .config import PARAMETERS, ConfigError, PlaybackConfig, check_value, config_from_values
-from .scheduler import Scheduler
+from .config import PARAMETERS, PlaybackConfig, config_from_values, config_values
+from .ros_qos import qos_profile
+from .scheduler import PlayItem, Scheduler
 from .stats import PlaybackStats
 
 NODE_NAME = 'mpi08_playback'
+#: Frames decoded ahead of their deadlines.
 PREFETCH_FRAMES = 4
+#: Longest wait at the end for reliable subscribers to acknowledge the last frames.
 ACK_TIMEOUT_S = 10.0
 _PARAMETER_TYPES = {
     'string': (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
@@ -60,149 +65,153 @@ _PARAMETER_TYPES = {
 }
 
 
-def demo_take_dir() -> Path:
-    """The built-in demo take, written once to the user's cache directory."""
-    from ..demo.synthetic import write_demo_take
-
-    cache = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
-    target = cache / 'mpi08_ros' / f'demo_take_{__version__}'
-    if not (target / '.complete').exists():
-        staging = target.with_name(f'{target.name}.{os.getpid()}.partial')
-        write_demo_take(staging)
-        (staging / '.complete').write_text('written by mpi08_ros make_demo_take\n')
-        try:
-            staging.rename(target)
-        except OSError:  # another process finished first
-            import shutil
-
-            shutil.rmtree(staging, ignore_errors=True)
-    return target
+def parameter_descriptor(option: Option) -> ParameterDescriptor:
+    """The ROS descriptor of an option: type, description, constraints, read-only."""
+    descriptor = ParameterDescriptor(description=option.help,
+                                     type=_PARAMETER_TYPES[option.kind][0],
+                                     read_only=not option.dynamic)
+    if option.choices:
+        descriptor.additional_constraints = 'one of: ' + ', '.join(option.choices)
+    if option.kind == 'double' and option.minimum is not None:
+        descriptor.floating_point_range = [FloatingPointRange(
+            from_value=float(option.minimum), to_value=float(option.maximum))]
+    if option.kind == 'int' and option.minimum is not None:
+        descriptor.integer_range = [IntegerRange(
+            from_value=int(option.minimum), to_value=int(option.maximum), step=1)]
+    return descriptor
 
 
-def qos_profile(role: str, depth: int) -> QoSProfile:
-    """The rclpy QoS of a topic role, from the one role-to-QoS table (``qos_for``) that
-    the recorder also writes into the MCAP file for ``ros2 bag play`` to re-offer."""
-    spec = qos_for(role, depth)
-    return QoSProfile(
-        depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
-        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == 'reliable'
-                     else ReliabilityPolicy.BEST_EFFORT),
-        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == 'transient_local'
-                    else DurabilityPolicy.VOLATILE))
+def _rclpy_reason(exc: ParameterException) -> str:
+    text = str(exc)
+    return text.split('Reason: ')[-1] if 'Reason: ' in text else text
 
 
 class PlaybackNode(Node):
     """Publishes a take frame by frame; see the README for topics and parameters.
 
+    Args:
+        config: the configuration. Its values are the declared parameters' defaults,
+            so parameter overrides (``--ros-args -p``, ``parameter_overrides``) still
+            apply; None = the options' own defaults.
+        take: the take to play, already opened (None: opened from the config).
+        context: the rclpy context (None = the default context).
+        stop: an event that stops playback when set (e.g. by a signal handler).
+        **node_kwargs: passed on to :class:`rclpy.node.Node` (``parameter_overrides``,
+            ``namespace``, ``start_parameter_services``, ...).
+
     Raises (from the constructor):
-        ConfigError: a parameter value is not allowed.
+        OptionError: a parameter value is not allowed (names the parameter).
         DatasetError: the take is invalid.
+        OutputError: the recording cannot be written.
     """
 
-    def __init__(self, stop: threading.Event | None = None) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, config: PlaybackConfig | None = None, take: Take | None = None, *,
+                 context: Any = None, stop: threading.Event | None = None,
+                 **node_kwargs: Any) -> None:
+        super().__init__(NODE_NAME, context=context, **node_kwargs)
         self._stop = stop or threading.Event()
         self.done = threading.Event()
         self.exit_code = 0
-        self.config = self._read_config()
-        config = self.config
-        take_dir = config.take_dir
-        if not take_dir:
-            take_dir = str(demo_take_dir())
-            self.get_logger().info(f'take_dir is empty: playing the built-in demo take in '
-                                   f'{take_dir}')
-        self.take = open_take(
-            take_dir, take=config.take or None, orientations=config.orientations,
-            views=list(config.views) or None, rle_order=config.rle_order,
-            rle_layout=config.rle_layout, length_unit=config.length_unit,
-            up_axis=config.up_axis, mesh_file=config.mesh_file or None,
-            sensor_file=config.sensor_file or None,
-            projection_dir=config.projection_dir or None,
-            silhouette_files=list(config.silhouette_files) or None)
+        self._closed = False
+        self.config = self._declare_parameters(config or PlaybackConfig())
+        self.take = take if take is not None else self._open_take()
         for warning in self.take.warnings:
             self.get_logger().warning(str(warning))
-        try:
-            self.start_frame, self.end_frame = frame_range(self.take.num_frames,
-                                                           config.start_frame, config.end_frame)
-        except FrameRangeError as exc:
-            raise ConfigError(f'{exc.bound}_frame', str(exc)) from None
+        self.start_frame, self.end_frame = frame_range(
+            self.take.num_frames, self.config.start_frame, self.config.end_frame)
+        self.stream = TakeStream(self.take, self.config.stream,
+                                 publish_clock=self.config.publish_clock)
+        self._publishers: list[Publisher] = [
+            self.create_publisher(topic.msg_class, topic.name,
+                                  qos_profile(topic.role, self.config.stream.qos_depth))
+            for topic in self.stream.topics]
 
-        self.stream = TakeStream(self.take, world_frame=config.world_frame,
-                                 publish_clock=config.publish_clock)
-        if not tf_available():
-            self.get_logger().info('tf2_msgs is not installed here: /tf_static is not '
-                                   'published; camera poses are on mpi08/camNN/pose')
-        self._publishers = [self.create_publisher(topic.msg_class, topic.name,
-                                                  qos_profile(topic.role, config.qos_depth))
-                            for topic in self.stream.topics]
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stepped = threading.Condition(self._lock)
         self._step_pending = False
-        self.scheduler = Scheduler(self.start_frame, self.end_frame, self.take.fps, config.rate,
-                                   config.loop, config.start_paused, time.monotonic())
-        self.stats = PlaybackStats(late_threshold=0.5 / (self.take.fps * config.rate))
-        origin = self.get_clock().now().nanoseconds or time.time_ns()
-        self.origin_ns = origin
-        self._static_messages = self.stream.static_messages(origin)  # once, before playing
+        self._interrupted = False  # a pause or step since the last frame
+        self.scheduler = Scheduler(self.start_frame, self.end_frame, self.take.fps,
+                                   self.config.rate, self.config.loop, self.config.start_paused,
+                                   time.monotonic())
+        self.stats = PlaybackStats(late_threshold=0.5 / (self.take.fps * self.config.rate))
+        self.origin_ns = self.get_clock().now().nanoseconds or time.time_ns()
+        self._static_messages = self.stream.static_messages(self.origin_ns)
         for name, handler in (('pause', self._on_pause), ('resume', self._on_resume),
                               ('toggle_paused', self._on_toggle), ('step', self._on_step)):
             self.create_service(Trigger, f'~/{name}', handler)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
-        self._recorder = None
+        self._recorder: TakeRecorder | None = None
         self._record_queue: queue.Queue | None = None
-        if config.record:
-            self._start_recording(Path(config.record))
+        self._record_error: BaseException | None = None
+        if self.config.record:
+            self._start_recording(Path(self.config.record))
         self._frames: queue.Queue = queue.Queue(maxsize=PREFETCH_FRAMES)
         self._prefetch = threading.Thread(target=self._prefetch_frames, name='prefetch',
                                           daemon=True)
         self._player = threading.Thread(target=self._play, name='playback', daemon=True)
-        self.get_logger().info(
-            f'{self.take.take_id}: frames {self.start_frame}..{self.end_frame} of '
-            f'{self.take.num_frames} at {self.take.fps:g} fps x {config.rate:g}, views '
-            f'{list(self.take.views)}, {len(self.take.sensors.names)} IMUs'
-            f'{", paused" if config.start_paused else ""}'
-            f'{f", recording to {config.record}" if config.record else ""}')
+        self.get_logger().info(self._describe())
+
+    def _describe(self) -> str:
+        config = self.config
+        return (f'{self.take.take_id}: frames {self.start_frame}..{self.end_frame} of '
+                f'{self.take.num_frames} at {self.take.fps:g} fps x {config.rate:g}, views '
+                f'{list(self.take.views)}, {len(self.take.sensors.names)} IMUs'
+                f'{", paused" if config.start_paused else ""}'
+                f'{f", recording to {config.record}" if config.record else ""}')
+
+    def _open_take(self) -> Take:
+        take_dir = self.config.take_dir
+        if not take_dir:
+            from ..demo.cache import demo_take_dir
+
+            take_dir = str(demo_take_dir())
+            self.get_logger().info(f'take_dir is empty: playing the built-in demo take in '
+                                   f'{take_dir}')
+        return open_take(take_dir, self.config.take)
 
     # --- parameters -------------------------------------------------------------------
 
-    def _read_config(self) -> PlaybackConfig:
+    def _declare_parameters(self, defaults: PlaybackConfig) -> PlaybackConfig:
+        """Declare every parameter (defaults from ``defaults``) and read them back."""
         values = {}
-        for spec in PARAMETERS:
-            ros_type, rclpy_type = _PARAMETER_TYPES[spec.kind]
-            descriptor = ParameterDescriptor(description=spec.description, type=ros_type,
-                                             read_only=not spec.dynamic)
-            if spec.choices:
-                descriptor.additional_constraints = 'one of: ' + ', '.join(spec.choices)
-            if spec.kind == 'double' and spec.minimum is not None:
-                descriptor.floating_point_range = [FloatingPointRange(
-                    from_value=float(spec.minimum), to_value=float(spec.maximum))]
-            if spec.kind == 'int' and spec.minimum is not None:
-                descriptor.integer_range = [IntegerRange(
-                    from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
-            default = rclpy_type if isinstance(spec.default, list) else spec.default
+        for name, default in config_values(defaults).items():
+            option = PARAMETERS[name]
+            declared = default
+            if isinstance(default, list) and not default:  # rclpy needs the type of []
+                declared = _PARAMETER_TYPES[option.kind][1]
             try:
-                parameter = self.declare_parameter(spec.name, default, descriptor)
+                parameter = self.declare_parameter(name, declared, parameter_descriptor(option))
             except ParameterException as exc:
-                raise ConfigError(spec.name, _parameter_problem(exc)) from None
-            value = parameter.value
-            values[spec.name] = spec.default if value is None else value
+                raise self._parameter_error(option, exc) from None
+            values[name] = default if parameter.value is None else parameter.value
         return config_from_values(values)
+
+    def _parameter_error(self, option: Option, exc: ParameterException) -> OptionError:
+        """Our own words for a value rclpy refused (a wrong type, out of range)."""
+        override = getattr(self, '_parameter_overrides', {}).get(option.name)
+        if override is not None:
+            try:
+                option.check(override.value)
+            except OptionError as error:
+                return error
+        return option.error(_rclpy_reason(exc))
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:
-            if parameter.name == 'rate':
+            if parameter.name == RATE.name:
                 try:
-                    check_value('rate', parameter.value)
-                except ConfigError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
+                    RATE.check(parameter.value)
+                except OptionError as exc:
+                    return SetParametersResult(successful=False,
+                                               reason=f'parameter {exc.name}: {exc.problem}')
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, parameters: list[Parameter]) -> None:
         for parameter in parameters:
-            if parameter.name == 'rate':
+            if parameter.name == RATE.name:
                 with self._lock:
                     self.scheduler.set_rate(float(parameter.value), time.monotonic())
                 self._wake.set()
@@ -213,15 +222,16 @@ class PlaybackNode(Node):
     def _position(self) -> str:
         return f'frame {self.scheduler.next_index} of {self.start_frame}..{self.end_frame}'
 
-    def _on_pause(self, request, response):
+    def _on_pause(self, request: Trigger.Request, response: Trigger.Response):
         with self._lock:
             response.success = self.scheduler.pause(time.monotonic())
+            self._interrupted = True
             response.message = ('paused at ' if response.success else 'already paused at ') + \
                 self._position()
         self._wake.set()
         return response
 
-    def _on_resume(self, request, response):
+    def _on_resume(self, request: Trigger.Request, response: Trigger.Response):
         with self._lock:
             response.success = self.scheduler.resume(time.monotonic())
             response.message = ('resumed at ' if response.success else 'not paused, at ') + \
@@ -229,7 +239,7 @@ class PlaybackNode(Node):
         self._wake.set()
         return response
 
-    def _on_toggle(self, request, response):
+    def _on_toggle(self, request: Trigger.Request, response: Trigger.Response):
         with self._lock:
             now = time.monotonic()
             if self.scheduler.paused:
@@ -237,12 +247,13 @@ class PlaybackNode(Node):
                 response.message = 'resumed at ' + self._position()
             else:
                 self.scheduler.pause(now)
+                self._interrupted = True
                 response.message = 'paused at ' + self._position()
             response.success = True
         self._wake.set()
         return response
 
-    def _on_step(self, request, response):
+    def _on_step(self, request: Trigger.Request, response: Trigger.Response):
         with self._lock:
             if not self.scheduler.paused:
                 response.success = False
@@ -265,15 +276,14 @@ class PlaybackNode(Node):
 
     def _start_recording(self, path: Path) -> None:
         resolved = [publisher.topic_name for publisher in self._publishers]
-        topics = recorded_topics(self.stream.topics, resolved, self.config.qos_depth)
+        topics = recorded_topics(self.stream.topics, resolved, self.config.stream.qos_depth)
         self._recorder = TakeRecorder(
             path, topics, metadata=provenance(self.take, start_frame=self.start_frame,
                                               end_frame=self.end_frame,
-                                              world_frame=self.config.world_frame),
+                                              world_frame=self.config.stream.world_frame),
             attachments=calibration_attachments(self.take), attachment_time=self.origin_ns,
-            compression=self.config.record_compression)
+            compression=self.config.record_compression, protect=self.take.inputs)
         self._record_queue = queue.Queue(maxsize=4096)
-        self._record_error: BaseException | None = None
         self._recording = threading.Thread(target=self._record_messages, name='record',
                                            daemon=True)
         self._recording.start()
@@ -306,30 +316,27 @@ class PlaybackNode(Node):
         self._prefetch.start()
         self._player.start()
 
+    def _stamp_ns(self, item: PlayItem) -> int:
+        return frame_stamp_ns(self.origin_ns, item.count, 0, self.take.fps)
+
     def _prefetch_frames(self) -> None:
         """Decode and serialise frames ahead of their deadlines, in play order."""
-        scheduler = self.scheduler
-        per_pass = scheduler.frames_per_pass
         clock = self.stream.clock_topic
-        played = 0
         try:
-            while not self._stop.is_set():
-                if not self.config.loop and played >= per_pass:
-                    return
-                index = self.start_frame + played % per_pass
-                stamp = frame_stamp_ns(self.origin_ns, played, 0, self.take.fps)
-                messages = self.stream.frame_messages(index, stamp)
+            for item in self.scheduler.play_order():
+                stamp = self._stamp_ns(item)
+                messages = self.stream.frame_messages(item.index, stamp)
                 if clock is not None:
                     messages.insert(0, (clock, self.stream.clock_message(stamp)))
-                item = (played, index, messages)
-                while not self._stop.is_set():
+                while True:
+                    if self._stop.is_set():
+                        return
                     try:
-                        self._frames.put(item, timeout=0.1)
+                        self._frames.put((item, messages), timeout=0.1)
                         break
                     except queue.Full:
                         continue
-                played += 1
-        except Exception as exc:  # a frame that fails to decode stops playback clearly
+        except BaseException as exc:  # handed to the playback thread, which reports it
             self._frames.put(exc)
 
     def _play(self) -> None:
@@ -340,41 +347,48 @@ class PlaybackNode(Node):
             self._wait_for_prefetch()
             with self._lock:  # the first frame is due now, not when the node was built
                 self.scheduler.restart_clock(time.monotonic())
-            while not self._stop.is_set():
-                with self._lock:
-                    if self.scheduler.finished:
-                        break
-                    due = self.scheduler.due()
-                    stepping = self._step_pending
-                if not stepping:
-                    if due is None:
-                        self._wake.wait(0.1)
-                        self._wake.clear()
-                        continue
-                    remaining = due - time.monotonic()
-                    if remaining > 0:
-                        self._wake.wait(remaining)
-                        self._wake.clear()
-                        continue
-                item = self._next_frame()
-                if item is None:
-                    break
-                _, index, messages = item
-                began = time.monotonic()
-                for topic, data in messages:
-                    self._publish(topic, data)
-                self.stats.record(began if due is None else due, began)
-                with self._lock:
-                    self.scheduler.frame_done()
-                    if stepping:
-                        self._step_pending = False
-                        self._stepped.notify_all()
+            while not self._stop.is_set() and self._play_next():
+                pass
             self._wait_for_acks()
-        except Exception as exc:  # noqa: BLE001 - report in one line, exit 1
+        except Mpi08Error as exc:
             self.get_logger().error(f'playback failed: {exc}')
+            self.exit_code = 1
+        except Exception:  # a bug: keep its traceback
+            self.get_logger().error('playback failed:\n' + traceback.format_exc())
             self.exit_code = 1
         finally:
             self.done.set()
+
+    def _play_next(self) -> bool:
+        """Publish the next frame when it is due (or wait a little); False when done."""
+        with self._lock:
+            if self.scheduler.finished:
+                return False
+            due = self.scheduler.due()
+            stepping = self._step_pending
+        if not stepping:
+            remaining = 0.1 if due is None else due - time.monotonic()
+            if remaining > 0:
+                self._wake.wait(remaining)
+                self._wake.clear()
+                return True
+        frame = self._next_frame()
+        if frame is None:
+            return False
+        item, messages = frame
+        began = time.monotonic()
+        for topic, data in messages:
+            self._publish(topic, data)
+        with self._lock:
+            self.stats.record(began if due is None else due, began,
+                              continuous=not (stepping or self._interrupted))
+            self._interrupted = stepping
+            assert item.count == self.scheduler.played, 'prefetch out of step with the scheduler'
+            self.scheduler.frame_done()
+            if stepping:
+                self._step_pending = False
+                self._stepped.notify_all()
+        return True
 
     def _wait_for_prefetch(self) -> None:
         # Start the clock with the first frames decoded, so the start is not a burst.
@@ -382,30 +396,34 @@ class PlaybackNode(Node):
                not self._frames.full()):
             time.sleep(0.002)
 
-    def _next_frame(self):
+    def _next_frame(self) -> tuple[PlayItem, list[tuple[int, bytes]]] | None:
         while not self._stop.is_set():
             try:
                 item = self._frames.get(timeout=0.1)
             except queue.Empty:
                 continue
-            if isinstance(item, Exception):
+            if isinstance(item, BaseException):
                 raise item
             return item
         return None
+
+    def matched_subscriptions(self) -> int:
+        """Subscriptions matched by the publishers of the per-frame topics, summed."""
+        return sum(publisher.get_subscription_count() for publisher, topic in
+                   zip(self._publishers, self.stream.topics) if topic.role == FRAME)
 
     def _wait_for_subscribers(self) -> None:
         wanted = self.config.wait_for_subscribers
         if not wanted:
             return
-        publisher = self._publishers[self.stream.first_frame_topic]
-        deadline = time.monotonic() + self.config.wait_for_subscribers_timeout
-        self.get_logger().info(f'waiting for {wanted} subscribers on {publisher.topic_name}')
-        while not self._stop.is_set() and publisher.get_subscription_count() < wanted:
+        timeout = self.config.wait_for_subscribers_timeout
+        deadline = time.monotonic() + timeout
+        self.get_logger().info(f'waiting for {wanted} subscriptions on the per-frame topics')
+        while not self._stop.is_set() and self.matched_subscriptions() < wanted:
             if time.monotonic() > deadline:
                 self.get_logger().warning(
-                    f'only {publisher.get_subscription_count()} of {wanted} subscribers on '
-                    f'{publisher.topic_name} after {self.config.wait_for_subscribers_timeout:g} '
-                    f's; starting anyway')
+                    f'only {self.matched_subscriptions()} of {wanted} subscriptions matched on '
+                    f'the per-frame topics after {timeout:g} s; starting anyway')
                 return
             time.sleep(0.01)
 
@@ -427,7 +445,11 @@ class PlaybackNode(Node):
                                    f'last messages')
 
     def close(self) -> int:
-        """Stop the threads, finish the recording, log the summary; the exit code."""
+        """Stop the threads, finish the recording, log the summary; the exit code.
+        Calling it again returns the same exit code."""
+        if self._closed:
+            return self.exit_code
+        self._closed = True
         self._stop.set()
         self._wake.set()
         for thread in (self._player, self._prefetch):
@@ -445,22 +467,8 @@ class PlaybackNode(Node):
                     summary = self._recorder.finish()  # may fail too (e.g. disk full)
                     self.get_logger().info(f'recorded {summary.messages} messages '
                                            f'({summary.bytes} bytes) to {summary.path}')
-                except Exception as exc:  # noqa: BLE001 - one line, exit 1
-                    self._recorder.abort()
+                except Mpi08Error as exc:
                     self.get_logger().error(f'recording failed: {exc}')
                     self.exit_code = 1
             self._recorder = None
         return self.exit_code
-
-
-def _parameter_problem(exc: ParameterException) -> str:
-    text = str(exc)
-    return text.split('Reason: ')[-1] if 'Reason: ' in text else text
-
-
-def print_parameters(stream=sys.stdout) -> None:
-    """The parameter table, for ``playback --help``."""
-    for spec in PARAMETERS:
-        default = repr(spec.default) if spec.kind != 'string' else f"'{spec.default}'"
-        stream.write(f'  {spec.name:<30} {spec.kind:<12} default {default:<14} '
-                     f'{spec.description}\n')

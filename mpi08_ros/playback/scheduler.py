@@ -11,7 +11,33 @@ scheduler never reads a clock itself.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlayItem:
+    """One frame in play order.
+
+    Attributes:
+        count: frames played before it (across loop passes): its position.
+        index: its frame index in the take (0-based).
+        loop_pass: the 0-based pass of the played range it belongs to.
+    """
+
+    count: int
+    index: int
+    loop_pass: int
+
+
+def play_order(start: int, end: int, loop: bool) -> Iterator[PlayItem]:
+    """The frames of the inclusive range ``start..end`` in the order they are played:
+    once, or (``loop``) pass after pass without end."""
+    per_pass = end - start + 1
+    count = 0
+    while loop or count < per_pass:
+        yield PlayItem(count, start + count % per_pass, count // per_pass)
+        count += 1
 
 
 @dataclass
@@ -43,6 +69,10 @@ class Scheduler:
         self.played = 0  # frames published so far (across loop passes)
         self._anchor_wall = self.now
         self._anchor_data = 0.0  # dataset seconds at the anchor
+
+    def play_order(self) -> Iterator[PlayItem]:
+        """The sequence of frames this scheduler plays (see :func:`play_order`)."""
+        return play_order(self.start, self.end, self.loop)
 
     @property
     def frames_per_pass(self) -> int:

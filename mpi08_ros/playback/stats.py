@@ -9,19 +9,26 @@ import numpy as np
 
 @dataclass
 class PlaybackStats:
-    """Collects per-frame lateness (seconds after the deadline publishing began)."""
+    """Collects per-frame lateness (seconds after the deadline publishing began) and
+    the time spent playing (paused time and stepped frames do not count)."""
 
     late_threshold: float
     lateness: list[float] = field(default_factory=list)
-    first_publish: float | None = None
-    last_publish: float | None = None
+    _playing_seconds: float = 0.0
+    _intervals: int = 0
+    _previous: float | None = None
 
-    def record(self, deadline: float, began: float) -> None:
-        """One frame published; ``began`` and ``deadline`` on the same monotonic clock."""
+    def record(self, deadline: float, began: float, *, continuous: bool = True) -> None:
+        """One frame published; ``began`` and ``deadline`` on the same monotonic clock.
+
+        ``continuous``: the frame followed the previous one on schedule (no pause or
+        step in between), so the gap between them was spent playing.
+        """
         self.lateness.append(max(began - deadline, 0.0))
-        if self.first_publish is None:
-            self.first_publish = began
-        self.last_publish = began
+        if continuous and self._previous is not None:
+            self._playing_seconds += began - self._previous
+            self._intervals += 1
+        self._previous = began
 
     @property
     def frames(self) -> int:
@@ -34,10 +41,8 @@ class PlaybackStats:
         return sum(1 for value in self.lateness if value > self.late_threshold)
 
     def achieved_fps(self) -> float:
-        """Frames per second between the first and the last publication."""
-        if self.frames < 2 or self.last_publish == self.first_publish:
-            return 0.0
-        return (self.frames - 1) / (self.last_publish - self.first_publish)
+        """Frames per second while playing (pauses excluded)."""
+        return self._intervals / self._playing_seconds if self._playing_seconds > 0 else 0.0
 
     def percentile_ms(self, q: float) -> float:
         """A lateness percentile in milliseconds."""

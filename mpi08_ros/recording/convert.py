@@ -7,9 +7,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..dataset import Take, frame_range
+from ..errors import OptionError
 from ..mapping import names
 from ..mapping.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns
 from ..mapping.stream import TakeStream
+from ..options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions
 from .recorder import (
     RecordingSummary,
     TakeRecorder,
@@ -28,18 +30,16 @@ class ConvertOptions:
         compression: chunk compression, ``zstd`` (default), ``lz4`` or ``none``.
         stamp_origin_ns: header stamp of the first converted frame (fixed default,
             2010-06-01T00:00:00Z, so conversions are deterministic).
-        world_frame: frame id of world-referenced messages.
-        qos_depth: depth recorded in the per-frame topics' QoS metadata.
+        stream: naming and QoS of the topics (as the node offers them).
         include_tf: write ``/tf_static`` where tf2_msgs is available.
         chunk_crc, zstd_level, chunk_size, background: MCAP writer tuning.
     """
 
-    start_frame: int = 0
-    end_frame: int = -1
-    compression: str = 'zstd'
+    start_frame: int = START_FRAME.default
+    end_frame: int = END_FRAME.default
+    compression: str = COMPRESSION.default
     stamp_origin_ns: int = DEFAULT_ORIGIN_NS
-    world_frame: str = names.DEFAULT_WORLD_FRAME
-    qos_depth: int = 100
+    stream: StreamOptions = StreamOptions()
     include_tf: bool = True
     chunk_crc: bool = True
     zstd_level: int = 1
@@ -60,19 +60,19 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
     """
     start, end = frame_range(take.num_frames, options.start_frame, options.end_frame)
     if options.stamp_origin_ns <= 0:
-        raise ValueError('the stamp origin must be after 1970 (stamps are never 0)')
-    stream = TakeStream(take, world_frame=options.world_frame, include_tf=options.include_tf)
+        raise OptionError('stamp_origin', 'must be after 1970 (stamps are never 0)')
+    stream = TakeStream(take, options.stream, include_tf=options.include_tf)
     topics = recorded_topics(stream.topics, [names.absolute(t.name) for t in stream.topics],
-                             options.qos_depth)
+                             options.stream.qos_depth)
     origin = options.stamp_origin_ns
     recorder = TakeRecorder(
         out_path, topics,
         metadata=provenance(take, start_frame=start, end_frame=end,
-                            world_frame=options.world_frame),
+                            world_frame=options.stream.world_frame),
         attachments=calibration_attachments(take), attachment_time=origin,
         compression=options.compression, chunk_crc=options.chunk_crc,
         zstd_level=options.zstd_level, chunk_size=options.chunk_size,
-        background=options.background)
+        background=options.background, protect=take.inputs)
     try:
         for topic, data in stream.static_messages(origin):
             recorder.write(topic, data, origin)

@@ -44,14 +44,13 @@ try:  # ISA-L: the same CRC-32 as zlib, SIMD-accelerated
 except ImportError:  # pragma: no cover - isal is in requirements.txt
     from zlib import crc32
 
+from ..errors import OutputError
+from ..options import COMPRESSION
+from .outputs import describe_write_error
+
 MAGIC = b'\x89MCAP0\r\n'
-COMPRESSIONS = ('zstd', 'lz4', 'none')
 _MESSAGE = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
-
-
-class WriterError(RuntimeError):
-    """Writing the MCAP file failed (e.g. the disk is full); the cause is chained."""
 
 
 class _Chunk:
@@ -82,6 +81,7 @@ def zstd_parameters(level: int):
 
 def _compressor(compression: str, zstd_level: int):
     """A compress(buffer) -> bytes function, safe to call from several threads."""
+    compression = COMPRESSION.check(compression)
     if compression == 'zstd':
         import zstandard
 
@@ -98,9 +98,7 @@ def _compressor(compression: str, zstd_level: int):
         import lz4.frame
 
         return lz4.frame.compress
-    if compression == 'none':
-        return None
-    raise ValueError(f'compression must be one of {", ".join(COMPRESSIONS)}, not {compression!r}')
+    return None  # 'none'
 
 
 def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
@@ -192,13 +190,9 @@ class McapWriter:
                 raise self._failure(error) from error
             raise error
 
-    def _failure(self, error: OSError) -> WriterError:
-        import errno
-
-        reason = error.strerror or str(error)
-        if error.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
-            reason += ' (the disk is full or a file size limit was reached)'
-        return WriterError(f'writing {self._name} failed: {reason}')
+    def _failure(self, error: OSError) -> OutputError:
+        return OutputError(self._name, f'writing {self._name} failed: '
+                           f'{describe_write_error(error)}')
 
     def _write(self, data) -> int:
         offset = self._offset

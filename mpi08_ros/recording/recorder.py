@@ -10,34 +10,18 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
 from ..dataset import Take
-from ..mapping.stream import CLOCK, FRAME, LATCHED, Topic
+from ..errors import OutputError
+from ..mapping.topics import QosSpec, Topic, qos_for
 from . import schemas
-from .mcap_writer import McapWriter, WriterError
-from .rosbag2_metadata import QosSpec, TopicRecord, bag_metadata_yaml, qos_profiles_yaml
-
-PARTIAL_SUFFIX = '.partial'
-
-
-def partial_path(out_path: Path) -> Path:
-    """``OUT.partial``: obviously a temporary file, and the same name on every run."""
-    return out_path.with_name(out_path.name + PARTIAL_SUFFIX)
-
-
-def qos_for(role: str, depth: int) -> QosSpec:
-    """The QoS each topic role is published with (and re-offered by ros2 bag play)."""
-    if role == FRAME:
-        return QosSpec('reliable', 'volatile', depth)
-    if role == LATCHED:
-        return QosSpec('reliable', 'transient_local', 1)
-    if role == CLOCK:
-        return QosSpec('best_effort', 'volatile', 1)
-    raise ValueError(f'unknown topic role {role!r}')
-
+from .mcap_writer import McapWriter
+from .outputs import check_output, open_partial, partial_path, publish_partial, remove_partial
+from .rosbag2_metadata import TopicRecord, bag_metadata_yaml, qos_profiles_yaml
 
 @dataclass(frozen=True)
 class RecordedTopic:
@@ -107,26 +91,22 @@ class TakeRecorder:
         attachment_time: log time (ns) of the attachments.
         compression: ``zstd``, ``lz4`` or ``none``.
         chunk_crc, zstd_level, chunk_size, background: see :class:`McapWriter`.
+        protect: files the output must never be, or link to (the take's inputs).
+
+    Raises:
+        OutputError: the path is refused or cannot be written (nothing is left behind).
     """
 
     def __init__(self, out_path: Path | str, topics: list[RecordedTopic], *,
-                 metadata: dict[str, str], attachments: list[tuple[str, bytes]] = (),
+                 metadata: dict[str, str], attachments: Iterable[tuple[str, bytes]] = (),
                  attachment_time: int = 0, compression: str = 'zstd', chunk_crc: bool = True,
                  zstd_level: int = 1, chunk_size: int = 4 << 20,
-                 background: bool = True) -> None:
+                 background: bool = True, protect: Iterable[Path] = ()) -> None:
         self.out_path = Path(out_path)
         self.temp_path = partial_path(self.out_path)
         self.topics = topics
-        if self.out_path.is_dir():
-            raise WriterError(f'{self.out_path} is a directory')
-        if not self.out_path.parent.is_dir():
-            raise WriterError(f'cannot write {self.out_path}: the directory '
-                              f'{self.out_path.parent} does not exist')
-        # A stale temporary file from an interrupted run is replaced.
-        try:
-            self._file = open(self.temp_path, 'wb')
-        except OSError as exc:
-            raise WriterError(f'cannot write {self.out_path}: {exc.strerror or exc}') from None
+        check_output(self.out_path, protect)
+        self._file = open_partial(self.out_path)
         self._closed = False
         try:
             self._writer = McapWriter(self._file, compression=compression, chunk_crc=chunk_crc,
@@ -188,10 +168,10 @@ class TakeRecorder:
                 os.fsync(self._file.fileno())
                 self._file.close()
                 self._closed = True
-                os.replace(self.temp_path, self.out_path)
             except OSError as exc:
-                raise WriterError(f'writing {self.out_path} failed: {exc.strerror or exc}') \
-                    from exc
+                raise OutputError(self.out_path, f'writing {self.out_path} failed: '
+                                  f'{exc.strerror or exc}') from exc
+            publish_partial(self.out_path)
         except BaseException:
             self.abort()
             raise
@@ -211,7 +191,4 @@ class TakeRecorder:
                     self._file.close()
                 except OSError:
                     pass
-            try:
-                self.temp_path.unlink()
-            except FileNotFoundError:
-                pass
+            remove_partial(self.out_path)

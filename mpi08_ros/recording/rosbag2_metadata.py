@@ -12,29 +12,9 @@ from dataclasses import dataclass
 
 import yaml
 
-#: RMW_DURATION_INFINITE as rosbag2 writes it.
-_INFINITE = {'sec': 9223372036, 'nsec': 854775807}
+from ..mapping.topics import QosSpec
+
 BAG_METADATA_VERSION = 9
-
-
-@dataclass(frozen=True)
-class QosSpec:
-    """The QoS a topic is offered with (the subset rosbag2 records)."""
-
-    reliability: str  # 'reliable' | 'best_effort'
-    durability: str  # 'volatile' | 'transient_local'
-    depth: int
-    history: str = 'keep_last'
-
-    def as_dict(self) -> dict:
-        """One entry of ``offered_qos_profiles``, in rosbag2's key order."""
-        return {
-            'history': self.history, 'depth': self.depth, 'reliability': self.reliability,
-            'durability': self.durability, 'deadline': dict(_INFINITE),
-            'lifespan': dict(_INFINITE), 'liveliness': 'automatic',
-            'liveliness_lease_duration': dict(_INFINITE),
-            'avoid_ros_namespace_conventions': False,
-        }
 
 
 def qos_profiles_yaml(qos: QosSpec) -> str:

@@ -17,13 +17,15 @@ import re
 import sys
 from pathlib import Path
 
+from ..errors import SchemaError
+
 _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
                'int32', 'uint32', 'int64', 'uint64', 'string'}
 SEPARATOR = '=' * 80 + '\n'
 
 
-class DefinitionNotFound(LookupError):
+class DefinitionNotFound(SchemaError):
     """No installed interface file for a message type."""
 
 

@@ -1,0 +1,278 @@
+"""Every user-facing option, defined once: name, type, default, allowed values, help.
+
+The playback node declares its ROS parameters from these :class:`Option` s, the
+commands build their flags from them, and :class:`TakeOptions` and
+:class:`StreamOptions` take their defaults and their validation from them, so an
+option's values and default are written in exactly one place.
+
+No allowed value is a word that YAML reads as a bool or a number: ROS parses
+``-p name:=value`` as YAML, so ``-p up_axis:=y`` would arrive as ``true``.
+
+Pure Python (no ROS, no numpy): every layer imports it.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import OptionError
+
+#: Option kinds, named as ROS parameter types are.
+KINDS = ('string', 'bool', 'int', 'double', 'int_array', 'string_array')
+
+#: Metres per length unit; the keys are the ``length_unit`` values besides ``auto``.
+LENGTH_SCALES = {'m': 1.0, 'cm': 0.01, 'mm': 0.001}
+#: RLE layouts and pixel orders (see :mod:`mpi08_ros.dataset.rle`).
+RLE_LAYOUTS = ('A', 'B', 'C')
+RLE_ORDERS = ('column', 'row')
+
+
+def describe_value(value: Any) -> str:
+    """A received value as a user would have typed it, for messages."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(describe_value(v) for v in value) + ']'
+    return repr(value)
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option of the node, the commands or the Python API.
+
+    Attributes:
+        name: snake_case name: the ROS parameter, the keyword argument, and (with
+            dashes) the command-line flag.
+        kind: one of :data:`KINDS`.
+        default: the value when not given ('' and [] mean "not set" for paths and
+            lists).
+        help: one line, for ``--help``, parameter descriptors and the README.
+        choices: the allowed values of a string option (empty: any string).
+        minimum, maximum: inclusive bounds of a number.
+        dynamic: may change while the node runs (``ros2 param set``).
+        pattern: a regular expression a string value must match in full.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    help: str
+    choices: tuple[str, ...] = ()
+    minimum: float | None = None
+    maximum: float | None = None
+    dynamic: bool = False
+    pattern: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f'option {self.name}: unknown kind {self.kind!r}')
+
+    @property
+    def flag(self) -> str:
+        """The command-line flag, ``--up-axis``."""
+        return '--' + self.name.replace('_', '-')
+
+    def error(self, problem: str) -> OptionError:
+        """An OptionError naming this option."""
+        return OptionError(self.name, problem)
+
+    def check(self, value: Any) -> Any:
+        """``value`` validated and normalised (lists become tuples, ints floats for
+        doubles); raises :class:`OptionError` naming the option."""
+        if self.choices and not isinstance(value, str):
+            hint = (' (YAML read the value as a bool: a bare y, yes, on or true is true; '
+                    'give one of the words above)' if isinstance(value, bool) else '')
+            raise self.error(f'expected one of {", ".join(self.choices)}, got '
+                             f'{describe_value(value)}{hint}')
+        value = self._check_type(value)
+        if self.choices and value not in self.choices:
+            raise self.error(f'{value!r} is not one of {", ".join(self.choices)}')
+        if self.pattern is not None and not re.fullmatch(self.pattern, value):
+            raise self.error(f'{value!r} is not allowed ({self.help})')
+        numbers = value if self.kind == 'int_array' else (value,)
+        for number in numbers if self.kind in ('int', 'double', 'int_array') else ():
+            if self.minimum is not None and number < self.minimum:
+                raise self.error(f'must be >= {self.minimum:g}, got {describe_value(value)}')
+            if self.maximum is not None and number > self.maximum:
+                raise self.error(f'must be <= {self.maximum:g}, got {describe_value(value)}')
+        return value
+
+    def _check_type(self, value: Any) -> Any:
+        kind = self.kind
+        if kind == 'double':
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.error(f'expected a number, got {describe_value(value)}')
+            if math.isnan(value):
+                raise self.error('expected a number, got NaN')
+            return float(value)
+        if kind == 'int':
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self.error(f'expected an integer, got {describe_value(value)}')
+            return value
+        if kind == 'bool':
+            if not isinstance(value, bool):
+                raise self.error(f'expected true or false, got {describe_value(value)}')
+            return value
+        if kind == 'string':
+            if not isinstance(value, str):
+                raise self.error(f'expected a string, got {describe_value(value)}')
+            return value
+        element, what = (int, 'integers') if kind == 'int_array' else (str, 'strings')
+        if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+            raise self.error(f'expected a list of {what}, got {describe_value(value)}')
+        items = tuple(value)
+        if any(isinstance(v, bool) or not isinstance(v, element) for v in items):
+            raise self.error(f'expected a list of {what}, got {describe_value(items)}')
+        return items
+
+
+# --- the options ------------------------------------------------------------------------
+
+TAKE_DIR = Option('take_dir', 'string', '', 'take folder or MPI08 database root; empty = the '
+                  'built-in demo take (written once to a cache directory)')
+TAKE = Option('take', 'string', '', 'take selector <actor>_<seq>_<take> when the directory '
+              'holds several')
+ORIENTATIONS = Option('orientations', 'string', 'calibrated', 'IMU variant: calibrated '
+                      '(SensorOrisTaSa), global (SensorOrisTaSaOnlyGlobal) or aligned '
+                      '(SensorOrisTa)', choices=('calibrated', 'global', 'aligned'))
+VIEWS = Option('views', 'int_array', [], 'views to use; empty = every calibrated view',
+               minimum=0)
+RLE_ORDER = Option('rle_order', 'string', 'column', 'pixel order of the silhouette runs: '
+                   'column (MATLAB img(:)) or row', choices=RLE_ORDERS)
+RLE_LAYOUT = Option('rle_layout', 'string', 'auto', 'run-length layout: auto (detected per '
+                    'file), A, B or C', choices=('auto',) + RLE_LAYOUTS)
+LENGTH_UNIT = Option('length_unit', 'string', 'auto', 'length unit of the mesh and calibration: '
+                     'auto (from the mesh size), m, cm or mm', choices=('auto', *LENGTH_SCALES))
+UP_AXIS = Option('up_axis', 'string', 'y', 'world up axis handed to ROS: y (as stored) or z '
+                 '(REP-103)', choices=('y', 'z'))
+MESH_FILE = Option('mesh_file', 'string', '', 'override: the MeshModel.dat to use')
+SENSOR_FILE = Option('sensor_file', 'string', '', 'override: the SensorOris*.dat to use')
+PROJECTION_DIR = Option('projection_dir', 'string', '', 'override: directory of proj??.dat '
+                        'files')
+SILHOUETTE_FILES = Option('silhouette_files', 'string_array', [], 'override: the silhouette '
+                          'files to use')
+
+WORLD_FRAME = Option('world_frame', 'string', 'mpi08_world', 'frame id of world-referenced '
+                     'messages', pattern=r'[A-Za-z0-9_/]+')
+QOS_DEPTH = Option('qos_depth', 'int', 100, 'history depth of the per-frame topics (reliable)',
+                   minimum=1, maximum=100_000)
+
+RATE = Option('rate', 'double', 1.0, 'playback speed factor (1.0 = the take\'s frame rate, 40 '
+              'fps for MPI08)', minimum=0.001, maximum=1000.0, dynamic=True)
+LOOP = Option('loop', 'bool', False, 'start over at start_frame after end_frame')
+START_FRAME = Option('start_frame', 'int', 0, 'first frame to play (0-based)', minimum=0,
+                     maximum=2**31 - 1)
+END_FRAME = Option('end_frame', 'int', -1, 'last frame to play, inclusive; -1 = the last',
+                   minimum=-1, maximum=2**31 - 1)
+START_PAUSED = Option('start_paused', 'bool', False, 'start paused (resume or step with the '
+                      'services)')
+PUBLISH_CLOCK = Option('publish_clock', 'bool', False, 'publish /clock with the dataset time')
+RECORD = Option('record', 'string', '', "write the published stream to this MCAP file "
+                "('' = off)")
+COMPRESSION = Option('compression', 'string', 'zstd', 'MCAP chunk compression',
+                     choices=('zstd', 'lz4', 'none'))
+RECORD_COMPRESSION = Option('record_compression', 'string', COMPRESSION.default,
+                            'chunk compression of the recording', choices=COMPRESSION.choices)
+WAIT_FOR_SUBSCRIBERS = Option(
+    'wait_for_subscribers', 'int', 0, 'hold the first frame until this many subscriptions '
+    'are matched, counted over all per-frame topics (a subscriber of N topics counts N); '
+    '0 = off', minimum=0, maximum=1_000_000)
+WAIT_FOR_SUBSCRIBERS_TIMEOUT = Option('wait_for_subscribers_timeout', 'double', 30.0,
+                                      'seconds to wait for them before starting anyway',
+                                      minimum=0.0, maximum=86_400.0)
+
+#: Python API only: a frame-rate override (None = the files' samplingRate).
+FPS = Option('fps', 'double', None, 'frames per second (default: the files\' samplingRate)',
+             minimum=1e-6)
+
+#: How a take is found and read: the fields of :class:`TakeOptions` (besides ``fps``).
+TAKE_OPTIONS: tuple[Option, ...] = (TAKE, ORIENTATIONS, VIEWS, RLE_ORDER, RLE_LAYOUT,
+                                    LENGTH_UNIT, UP_AXIS, MESH_FILE, SENSOR_FILE,
+                                    PROJECTION_DIR, SILHOUETTE_FILES)
+#: How a take's topics are named and offered: the fields of :class:`StreamOptions`.
+STREAM_OPTIONS: tuple[Option, ...] = (WORLD_FRAME, QOS_DEPTH)
+#: The node's own options, besides the take's and the stream's.
+PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, START_PAUSED,
+                                        PUBLISH_CLOCK, RECORD, RECORD_COMPRESSION,
+                                        WAIT_FOR_SUBSCRIBERS, WAIT_FOR_SUBSCRIBERS_TIMEOUT)
+#: Every ROS parameter of the playback node, in the order ``--help`` lists them.
+PLAYBACK_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS + STREAM_OPTIONS +
+                                           PLAYBACK_OPTIONS)
+OPTIONS: dict[str, Option] = {option.name: option for option in
+                              PLAYBACK_PARAMETERS + (COMPRESSION,)}
+
+
+def _unset_to_none(value: Any) -> Any:
+    return None if value == '' else value
+
+
+@dataclass(frozen=True)
+class TakeOptions:
+    """How to find and read a take: the one set of take options shared by the Python
+    API, the node and the commands (meanings in :data:`TAKE_OPTIONS`).
+
+    Values are validated on construction (:class:`OptionError` names the option);
+    '' and empty lists mean "not given" and become None / ().
+    """
+
+    take: str | None = None
+    orientations: str = ORIENTATIONS.default
+    views: tuple[int, ...] = ()
+    rle_order: str = RLE_ORDER.default
+    rle_layout: str = RLE_LAYOUT.default
+    length_unit: str = LENGTH_UNIT.default
+    up_axis: str = UP_AXIS.default
+    #: Frames per second; None = the files' samplingRate. Python API only.
+    fps: float | None = None
+    mesh_file: Path | None = None
+    sensor_file: Path | None = None
+    projection_dir: Path | None = None
+    silhouette_files: tuple[Path, ...] = ()
+
+    def __post_init__(self) -> None:
+        for option in TAKE_OPTIONS:
+            value = getattr(self, option.name)
+            if option.kind == 'string' and isinstance(value, Path):
+                value = str(value)
+            if option.kind == 'string_array' and value is not None and not isinstance(
+                    value, str):
+                value = [str(v) if isinstance(v, Path) else v for v in value]
+            if value is None:
+                continue
+            value = _unset_to_none(option.check(value))
+            if option.name in ('mesh_file', 'sensor_file', 'projection_dir') and value:
+                value = Path(value)
+            if option.name == 'silhouette_files':
+                value = tuple(Path(v) for v in value)
+            object.__setattr__(self, option.name, value)
+        if self.fps is not None:
+            object.__setattr__(self, 'fps', FPS.check(self.fps))
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> TakeOptions:
+        """From a name -> value mapping holding (at least) the take options' names."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{name: value for name, value in values.items() if name in names})
+
+
+@dataclass(frozen=True)
+class StreamOptions:
+    """How a take's topics are named and offered (meanings in :data:`STREAM_OPTIONS`)."""
+
+    world_frame: str = WORLD_FRAME.default
+    qos_depth: int = QOS_DEPTH.default
+
+    def __post_init__(self) -> None:
+        for option in STREAM_OPTIONS:
+            object.__setattr__(self, option.name, option.check(getattr(self, option.name)))
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> StreamOptions:
+        """From a name -> value mapping holding (at least) the stream options' names."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{name: value for name, value in values.items() if name in names})

@@ -1,0 +1,22 @@
+"""The one translation of a topic's :class:`~mpi08_ros.mapping.topics.QosSpec` to rclpy."""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..mapping.topics import QosSpec, qos_for
+
+
+def to_rclpy(spec: QosSpec) -> QoSProfile:
+    """The rclpy QoSProfile of a spec (keep last ``depth``)."""
+    return QoSProfile(
+        depth=spec.depth, history=HistoryPolicy.KEEP_LAST,
+        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE))
+
+
+def qos_profile(role: str, depth: int) -> QoSProfile:
+    """The rclpy QoS a topic of ``role`` is published with (see ``qos_for``)."""
+    return to_rclpy(qos_for(role, depth))
