@@ -31,7 +31,8 @@ def main() -> None:
     take = open_take(take_dir)
     stream = TakeStream(take)
     topics = [(names.absolute(t.name), t.msg_class) for t in stream.topics
-              if t.role == FRAME and (not wanted or any(w in t.name for w in wanted))]
+              if t.role == FRAME and t.msg_class is not None and
+              (not wanted or any(w in t.name for w in wanted))]
     rclpy.init()
     node = Node('bench_subscriber')
     counts = {name: 0 for name, _ in topics}

@@ -14,7 +14,7 @@ mpi08_playback:
     start_paused: false
     publish_clock: false
     qos_depth: 100
-    up_axis: "y"              # "z" for REP-103 z-up (quoted: YAML reads a bare y as true)
+    up_axis: z_up             # z_up (REP-103, default) or y_up (as stored)
     length_unit: auto
     world_frame: mpi08_world
     record: ""                # a path writes the published stream to MCAP

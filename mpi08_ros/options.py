@@ -148,8 +148,14 @@ RLE_LAYOUT = Option('rle_layout', 'string', 'auto', 'run-length layout: auto (de
                     'file), A, B or C', choices=('auto',) + RLE_LAYOUTS)
 LENGTH_UNIT = Option('length_unit', 'string', 'auto', 'length unit of the mesh and calibration: '
                      'auto (from the mesh size), m, cm or mm', choices=('auto', *LENGTH_SCALES))
-UP_AXIS = Option('up_axis', 'string', 'y', 'world up axis handed to ROS: y (as stored) or z '
-                 '(REP-103)', choices=('y', 'z'))
+UP_AXIS = Option('up_axis', 'string', 'z_up', 'world handed to ROS: z_up (REP-103: the '
+                 'database\'s y axis becomes z, +90 degrees about x) or y_up (as stored)',
+                 choices=('z_up', 'y_up'))
+#: A ROS name token: letters, digits and single underscores, starting with a letter.
+NAME_TOKEN = r'[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*'
+SENSOR_NAMES = Option('sensor_names', 'string_array', [], 'the sensors\' names in file order '
+                      '(topics mpi08/imu/<name>); empty = left_shin, right_shin, upper_back, '
+                      'left_hand, right_hand for MPI08\'s five sensors, else the file\'s labels')
 MESH_FILE = Option('mesh_file', 'string', '', 'override: the MeshModel.dat to use')
 SENSOR_FILE = Option('sensor_file', 'string', '', 'override: the SensorOris*.dat to use')
 PROJECTION_DIR = Option('projection_dir', 'string', '', 'override: directory of proj??.dat '
@@ -157,8 +163,14 @@ PROJECTION_DIR = Option('projection_dir', 'string', '', 'override: directory of 
 SILHOUETTE_FILES = Option('silhouette_files', 'string_array', [], 'override: the silhouette '
                           'files to use')
 
-WORLD_FRAME = Option('world_frame', 'string', 'mpi08_world', 'frame id of world-referenced '
-                     'messages', pattern=r'[A-Za-z0-9_/]+')
+FRAME_PREFIX = Option('frame_prefix', 'string', 'mpi08_', 'prefix of every frame id: '
+                      '<prefix>world, <prefix>cam<NN>_optical, <prefix>imu_<sensor>; letters, '
+                      'digits and _, ending in _ (or empty)',
+                      pattern=r'(?:[A-Za-z][A-Za-z0-9_]*_)?')
+WORLD_FRAME = Option('world_frame', 'string', '', 'frame id of the world alone (e.g. map); '
+                     'empty = <prefix>world', pattern=r'(?:[A-Za-z_][A-Za-z0-9_/]*)?')
+IMU_TF = Option('imu_tf', 'bool', True, 'publish and record /tf: world -> each IMU frame, per '
+                'frame')
 QOS_DEPTH = Option('qos_depth', 'int', 100, 'history depth of the per-frame topics (reliable)',
                    minimum=1, maximum=100_000)
 
@@ -192,10 +204,10 @@ FPS = Option('fps', 'double', None, 'frames per second (default: the files\' sam
 
 #: How a take is found and read: the fields of :class:`TakeOptions` (besides ``fps``).
 TAKE_OPTIONS: tuple[Option, ...] = (TAKE, ORIENTATIONS, VIEWS, RLE_ORDER, RLE_LAYOUT,
-                                    LENGTH_UNIT, UP_AXIS, MESH_FILE, SENSOR_FILE,
+                                    LENGTH_UNIT, UP_AXIS, SENSOR_NAMES, MESH_FILE, SENSOR_FILE,
                                     PROJECTION_DIR, SILHOUETTE_FILES)
 #: How a take's topics are named and offered: the fields of :class:`StreamOptions`.
-STREAM_OPTIONS: tuple[Option, ...] = (WORLD_FRAME, QOS_DEPTH)
+STREAM_OPTIONS: tuple[Option, ...] = (FRAME_PREFIX, WORLD_FRAME, IMU_TF, QOS_DEPTH)
 #: The node's own options, besides the take's and the stream's.
 PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, START_PAUSED,
                                         PUBLISH_CLOCK, RECORD, RECORD_COMPRESSION,
@@ -209,6 +221,17 @@ OPTIONS: dict[str, Option] = {option.name: option for option in
 
 def _unset_to_none(value: Any) -> Any:
     return None if value == '' else value
+
+
+def _check_sensor_names(names: tuple[str, ...]) -> None:
+    bad = [name for name in names if not re.fullmatch(NAME_TOKEN, name)]
+    if bad:
+        raise SENSOR_NAMES.error(f'{describe_value(bad)} are not valid names (letters, digits '
+                                 f'and single underscores, starting with a letter)')
+    repeated = sorted({name for name in names if names.count(name) > 1})
+    if repeated:
+        raise SENSOR_NAMES.error(f'{describe_value(repeated)} given more than once: each '
+                                 f'sensor needs a name of its own')
 
 
 @dataclass(frozen=True)
@@ -227,6 +250,7 @@ class TakeOptions:
     rle_layout: str = RLE_LAYOUT.default
     length_unit: str = LENGTH_UNIT.default
     up_axis: str = UP_AXIS.default
+    sensor_names: tuple[str, ...] = ()
     #: Frames per second; None = the files' samplingRate. Python API only.
     fps: float | None = None
     mesh_file: Path | None = None
@@ -249,6 +273,8 @@ class TakeOptions:
                 value = Path(value)
             if option.name == 'silhouette_files':
                 value = tuple(Path(v) for v in value)
+            if option.name == 'sensor_names':
+                _check_sensor_names(value)
             object.__setattr__(self, option.name, value)
         if self.fps is not None:
             object.__setattr__(self, 'fps', FPS.check(self.fps))
@@ -264,7 +290,9 @@ class TakeOptions:
 class StreamOptions:
     """How a take's topics are named and offered (meanings in :data:`STREAM_OPTIONS`)."""
 
+    frame_prefix: str = FRAME_PREFIX.default
     world_frame: str = WORLD_FRAME.default
+    imu_tf: bool = IMU_TF.default
     qos_depth: int = QOS_DEPTH.default
 
     def __post_init__(self) -> None:

@@ -214,13 +214,15 @@ def env_with(env: dict, **extra) -> dict:
 
 
 def make_topics(take, publish_clock: bool = False, **stream_options):
-    """(absolute topic, class, role) of a take's stream, as the node publishes them."""
+    """(absolute topic, class, role) of a take's stream, as the node publishes them (the
+    topics whose type is installed here: /tf and /tf_static need tf2_msgs)."""
     from mpi08_ros.mapping import names
     from mpi08_ros.mapping.stream import TakeStream
     from mpi08_ros.options import StreamOptions
 
     stream = TakeStream(take, StreamOptions(**stream_options), publish_clock=publish_clock)
-    return stream, [(names.absolute(t.name), t.msg_class, t.role) for t in stream.topics]
+    return stream, [(names.absolute(t.name), t.msg_class, t.role) for t in stream.topics
+                    if t.msg_class is not None]
 
 
 def frame_topic_names(topics) -> list[str]:

@@ -29,10 +29,11 @@ def test_convert_prints_a_one_line_summary(small_dir, tmp_path):
     out = tmp_path / 'out.mcap'
     result = convert(small_dir, '-o', out)
     assert result.returncode == 0, result.stderr
-    assert re.fullmatch(r'wrote .*out\.mcap: 24 frames, 318 messages, \d+ bytes in [\d.]+ s '
+    # 24 frames x (5 IMUs, /tf, 4 x (camera_info, silhouette)) + 9 latched messages.
+    assert re.fullmatch(r'wrote .*out\.mcap: 24 frames, 345 messages, \d+ bytes in [\d.]+ s '
                         r'\(\d+ frames/s, [\d.]+x real time\)\n', result.stdout), result.stdout
     with open(out, 'rb') as stream:
-        assert make_reader(stream).get_summary().statistics.message_count == 318
+        assert make_reader(stream).get_summary().statistics.message_count == 345
 
 
 def test_quiet_prints_nothing(small_dir, tmp_path):
@@ -44,7 +45,7 @@ def test_options_reach_the_file(small_dir, tmp_path):
     out = tmp_path / 'opts.mcap'
     result = convert(small_dir, '-o', out, '--views', '0,2', '--start-frame', '3',
                      '--end-frame', '6', '--compression', 'lz4', '--stamp-origin', '1000.5',
-                     '--orientations', 'aligned', '--up-axis', 'z', '--quiet')
+                     '--orientations', 'aligned', '--up-axis', 'y_up', '--quiet')
     assert result.returncode == 0, result.stderr
     with open(out, 'rb') as stream:
         reader = make_reader(stream)
@@ -52,9 +53,10 @@ def test_options_reach_the_file(small_dir, tmp_path):
         times = sorted({m.log_time for _, _, m in reader.iter_messages()})
         metadata = {r.name: r.metadata for r in reader.iter_metadata()}
     assert '/mpi08/cam01/silhouette' not in topics and '/mpi08/cam02/silhouette' in topics
-    assert times == [1_000_500_000_000 + k * 25_000_000 for k in range(4)]
+    # The stamp rule: frame f is origin + f / fps, whatever the first converted frame.
+    assert times == [1_000_500_000_000 + k * 25_000_000 for k in range(3, 7)]
     assert metadata['mpi08']['orientations'] == 'aligned'
-    assert metadata['mpi08']['up_axis'] == 'z'
+    assert metadata['mpi08']['up_axis'] == 'y_up'
 
 
 def test_progress_bar_on_a_terminal(small_dir, tmp_path):

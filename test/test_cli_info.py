@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from mpi08_ros import open_take
 from mpi08_ros.cli import info
 
 BIN = Path(sys.executable).parent
@@ -20,20 +21,30 @@ def test_json_keys_and_values(small_dir, capsys):
     assert out['frames'] == 24 and out['fps'] == 40.0
     assert out['views'] == [0, 1, 2, 3]
     assert out['image_size'] == [160, 120]
-    assert out['sensors'][0] == {'name': 'lknee_lankle', 'joint_id': 10,
-                                 'body_part': 'lknee lankle', 'topic': '/mpi08/imu/lknee_lankle'}
+    assert out['sensors'][0] == {'name': 'left_shin', 'joint_id': 10, 'label': 'lknee lankle',
+                                 'topic': '/mpi08/imu/left_shin',
+                                 'frame_id': 'mpi08_imu_left_shin'}
     assert out['mesh'] == {'vertices': 1710, 'faces': 3360, 'joints': 14, 'skinning_weights': 2,
                            'face_index_base': 1, 'height_m': pytest.approx(1.761, abs=1e-3)}
     assert out['length_unit']['unit'] == 'mm'
     assert set(out['files']) >= {'mesh', 'sensors', 'projections', 'silhouettes'}
-    assert out['calibration']['00']['p_relative_error'] < 1e-6
+    calibration = out['calibration']['00']
+    assert calibration['p_relative_error'] < 1e-6
+    assert calibration['rotation_orthonormality_error'] < 1e-9
+    assert calibration['frame_id'] == 'mpi08_cam00_optical'
+    take = open_take(small_dir)
+    # Camera centres in the ROS world (z-up by default): the cameras are 1.4-1.7 m up.
+    assert calibration['centre_m'] == pytest.approx(take.world.points(take.cameras[0].centre))
+    assert 1.3 < calibration['centre_m'][2] < 1.7
+    assert out['up_axis'] == 'z_up' and out['world_frame'] == 'mpi08_world'
 
 
 def test_text_summary(small_dir, capsys):
     assert info.run(info.parser().parse_args([str(small_dir)])) == 0
     out = capsys.readouterr().out
     assert 'take demo_walk_01' in out and 'frames: 24 at 40 fps' in out
-    assert '/mpi08/imu/chest_neck' in out and 'height 1.761 m' in out
+    assert '/mpi08/imu/upper_back' in out and "label 'chest neck'" in out
+    assert 'height 1.761 m' in out
 
 
 def test_root_with_several_takes_lists_them(make_take, tmp_path, capsys):

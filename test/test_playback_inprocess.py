@@ -20,7 +20,8 @@ from rclpy.parameter import Parameter
 from mpi08_ros import open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 from mpi08_ros.errors import OptionError
-from mpi08_ros.mapping.stamps import frame_stamp_ns
+from mpi08_ros.mapping import names
+from mpi08_ros.mapping.stream import TakeStream
 from mpi08_ros.playback.node import PlaybackNode
 
 from ros_helpers import NODE, Graph, Listener, domain_id, frame_topic_names, make_topics, \
@@ -87,15 +88,16 @@ def test_every_frame_on_every_topic_once_in_order_with_dataset_contents(graph, p
     # Contents: the wire bytes equal what the dataset layer maps frame k to.
     raw = {name: listener.raw(name) for name in frame_topic_names(topics)}
     for k in (0, 17, n - 1):
-        for index, data in stream.frame_messages(k, frame_stamp_ns(origin, k, 0, take.fps)):
-            name = '/' + stream.topics[index].name
-            assert raw[name][k] == data, (name, k)
+        for index, data in TakeStream(take, origin_ns=origin).frame_messages(k):
+            name = names.absolute(stream.topics[index].name)
+            if name in raw:  # all but /tf where tf2_msgs is not installed
+                assert raw[name][k] == data, (name, k)
     image = by_topic['/mpi08/cam02/silhouette'][9]
     np.testing.assert_array_equal(np.frombuffer(bytes(image.data), np.uint8).reshape(120, 160),
                                   take.mask(2, 9))
-    imu = by_topic['/mpi08/imu/chest_neck'][9]
+    imu = by_topic['/mpi08/imu/upper_back'][9]
     assert [imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z] == \
-        list(take.sensors.quaternions[9, 2])
+        list(take.world.quaternions_wxyz(take.sensors.quaternions[9, 2]))
     assert node.stats.frames == n
 
 
@@ -117,7 +119,7 @@ def test_latched_topics_reach_a_late_subscriber(graph, play, take):
 
 def test_pause_step_resume(graph, play, take):
     _, _, listener = listen(graph, take)
-    imu = '/mpi08/imu/lknee_lankle'
+    imu = '/mpi08/imu/left_shin'
     node = play(start_paused=True, wait_for_subscribers=listener.frame_subscriptions)
     for k in range(3):
         response = listener.call(f'{NODE}/step')
@@ -150,7 +152,7 @@ def test_step_when_not_paused_fails(graph, play, take):
 
 def test_rate_four_is_four_times_faster_and_achieved_fps_excludes_pauses(graph, play, take):
     _, _, listener = listen(graph, take)
-    imu = '/mpi08/imu/chest_neck'
+    imu = '/mpi08/imu/upper_back'
     node = play(rate=4.0, wait_for_subscribers=listener.frame_subscriptions)
     assert listener.wait_for(lambda r: len(r[imu]) >= 10)
     listener.call(f'{NODE}/pause')
@@ -179,7 +181,7 @@ def test_rate_parameter_change_while_running(graph, play, take):
     assert not set_rate(-2.0) and node.scheduler.rate == 8.0
     began = time.monotonic()
     assert listener.call(f'{NODE}/resume').success
-    imu = '/mpi08/imu/chest_neck'
+    imu = '/mpi08/imu/upper_back'
     assert listener.wait_for(lambda r: len(r[imu]) == take.num_frames)
     # 40 frames at 0.25x would take 4 s; at 8x they take 0.12 s.
     assert time.monotonic() - began < 2.0
@@ -199,8 +201,9 @@ def test_views_and_frame_range_select(graph, play, take, take_dir):
     for k, image in enumerate(listener.messages('/mpi08/cam03/silhouette')):
         np.testing.assert_array_equal(
             np.frombuffer(bytes(image.data), np.uint8).reshape(120, 160), take.mask(3, 5 + k))
-    imus = listener.messages('/mpi08/imu/rknee_rankle')
-    assert [m.orientation.w for m in imus] == list(take.sensors.quaternions[5:10, 1, 0])
+    imus = listener.messages('/mpi08/imu/right_shin')
+    assert [m.orientation.w for m in imus] == list(
+        take.world.quaternions_wxyz(take.sensors.quaternions[5:10, 1])[:, 0])
 
 
 def test_clock_is_published_before_each_frame(graph, play, take):
@@ -208,16 +211,16 @@ def test_clock_is_published_before_each_frame(graph, play, take):
     listener = Listener(graph, topics)
     node = play(publish_clock=True, wait_for_subscribers=listener.frame_subscriptions)
     assert node.done.wait(30) and node.close() == 0
-    assert listener.wait_for(lambda r: len(r['/mpi08/imu/chest_neck']) == take.num_frames)
+    assert listener.wait_for(lambda r: len(r['/mpi08/imu/upper_back']) == take.num_frames)
     clocks = [m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in listener.messages('/clock')]
-    stamps = [stamp_ns(m) for m in listener.messages('/mpi08/imu/chest_neck')]
+    stamps = [stamp_ns(m) for m in listener.messages('/mpi08/imu/upper_back')]
     assert set(clocks) <= set(stamps) and len(clocks) >= take.num_frames // 2  # best effort
     assert clocks == sorted(clocks) and clocks[0] > 0
 
 
 def test_loop_continues_the_time_line(graph, play, take):
     _, _, listener = listen(graph, take)
-    imu = '/mpi08/imu/chest_neck'
+    imu = '/mpi08/imu/upper_back'
     node = play(loop=True, rate=4.0, wait_for_subscribers=listener.frame_subscriptions)
     assert listener.wait_for(lambda r: len(r[imu]) >= 2 * take.num_frames + 5, timeout=30)
     assert node.close() == 0
@@ -242,7 +245,7 @@ def test_wait_for_subscribers_counts_matched_subscriptions_on_every_frame_topic(
     second = Listener(graph, [t for t in topics if t[0] == '/mpi08/cam00/silhouette'])
     assert node.done.wait(30) and node.close() == 0
     assert second.wait_for(lambda r: len(r['/mpi08/cam00/silhouette']) == take.num_frames)
-    assert first.wait_for(lambda r: len(r['/mpi08/imu/chest_neck']) == take.num_frames)
+    assert first.wait_for(lambda r: len(r['/mpi08/imu/upper_back']) == take.num_frames)
 
 
 @pytest.mark.parametrize('parameters, name', [

@@ -13,7 +13,8 @@ import pytest
 
 from mpi08_ros import open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
-from mpi08_ros.mapping.stamps import frame_stamp_ns
+from mpi08_ros.mapping import names
+from mpi08_ros.mapping.stream import TakeStream
 
 from ros_helpers import Listener, NodeProcess, frame_topic_names, make_topics, stamp_ns
 
@@ -60,10 +61,12 @@ def test_every_frame_reaches_a_subscriber_in_another_process(run, take_dir, take
     n = take.num_frames
     assert listener.wait_for(lambda r: all(len(r[t]) == n for t in frame_topic_names(topics)))
     raw = {name: listener.raw(name) for name in frame_topic_names(topics)}
-    origin = stamp_ns(listener.messages('/mpi08/imu/chest_neck')[0])
+    origin = stamp_ns(listener.messages('/mpi08/imu/upper_back')[0])
     for k in (0, n - 1):
-        for index, data in stream.frame_messages(k, frame_stamp_ns(origin, k, 0, take.fps)):
-            assert raw['/' + stream.topics[index].name][k] == data
+        for index, data in TakeStream(take, origin_ns=origin).frame_messages(k):
+            name = names.absolute(stream.topics[index].name)
+            if name in raw:  # all but /tf where tf2_msgs is not installed
+                assert raw[name][k] == data, (name, k)
     assert 'played 40 frames' in node.log
 
 
@@ -73,7 +76,7 @@ def test_sigint_stops_cleanly_with_exit_0(run, take_dir, take):
     listener = listen(topics)
     node = start_node(take_dir=take_dir, loop=True,
                       wait_for_subscribers=listener.frame_subscriptions)
-    assert listener.wait_for(lambda r: len(r['/mpi08/imu/chest_neck']) > 5)
+    assert listener.wait_for(lambda r: len(r['/mpi08/imu/upper_back']) > 5)
     node.signal(signal.SIGINT)
     assert node.wait(20) == 0
     assert 'played' in node.log and 'Traceback' not in node.log
@@ -84,8 +87,8 @@ def error_lines(log: str) -> list[str]:
 
 
 @pytest.mark.parametrize('parameters, line', [
-    ({'up_axis': 'y'}, 'parameter up_axis: expected one of y, z, got true (YAML read the value '
-                       'as a bool'),
+    ({'up_axis': 'y'}, 'parameter up_axis: expected one of z_up, y_up, got true (YAML read the '
+                       'value as a bool'),
     ({'rate': 0.0005}, 'parameter rate: must be >= 0.001, got 0.0005'),
     ({'orientations': 'bogus'}, "parameter orientations: 'bogus' is not one of calibrated, "
                                 'global, aligned'),

@@ -74,21 +74,21 @@ def test_interrupted_recording_is_a_valid_mcap_with_frames_0_to_k(ros_env, tmp_p
                                                                  signum):
     take = open_take(take_dir)
     _, topics = make_topics(take)
-    imu = [t for t in topics if t[0] == '/mpi08/imu/chest_neck']
+    imu = [t for t in topics if t[0] == '/mpi08/imu/upper_back']
     listener = Listener(ros_env, imu)
     out = tmp_path / 'cut.mcap'
     node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, record=out, rate=0.25,
                        wait_for_subscribers=1)
     try:
         # 10 frames/s: the 40 frames take 4 s; stop once a few have gone out.
-        assert listener.wait_for(lambda r: len(r['/mpi08/imu/chest_neck']) >= 5)
+        assert listener.wait_for(lambda r: len(r['/mpi08/imu/upper_back']) >= 5)
         node.signal(signum)
         assert node.wait(20) == 0, node.log
         summary, recorded = read(out)  # opens, indexed, with a summary
         assert summary is not None and summary.chunk_indexes
         counts = {name: len(v) for name, v in recorded.items()}
-        frame_counts = {counts[name] for name in counts if 'imu' in name or 'cam' in name and
-                        'pose' not in name}
+        frame_counts = {counts[name] for name in counts if '/imu/' in name or name == '/tf' or
+                        name.endswith(('/camera_info', '/silhouette'))}
         assert len(frame_counts) == 1  # the current frame was finished on every topic
         k = frame_counts.pop()
         assert 0 < k < take.num_frames

@@ -21,6 +21,7 @@ from mpi08_ros.recording.convert import ConvertOptions, convert_take
 from mpi08_ros.recording.outputs import partial_path
 
 FRAME_NS = 25_000_000
+FIXTURES = Path(__file__).parent / 'fixtures' / 'schemas'
 
 
 def decoded(path: Path):
@@ -56,10 +57,11 @@ def check_against_dataset(path: Path, take, start: int = 0, origin: int = DEFAUL
             w, x, y, z = q_ros[k]
             assert (msg.orientation.x, msg.orientation.y, msg.orientation.z,
                     msg.orientation.w) == (x, y, z, w)
-            assert msg.header.frame_id == f'imu_{sensor}'
+            assert msg.header.frame_id == f'mpi08_imu_{sensor}'
             assert msg.angular_velocity_covariance[0] == -1.0
             stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            assert stamp == message.log_time == message.publish_time == origin + k * FRAME_NS
+            assert stamp == message.log_time == message.publish_time == origin + (
+                start + k) * FRAME_NS
     for view in take.views:
         width, height = take.image_size(view)
         infos = topics[names.absolute(names.camera_info_topic(view))]
@@ -75,7 +77,7 @@ def check_against_dataset(path: Path, take, start: int = 0, origin: int = DEFAUL
             np.testing.assert_array_equal(
                 np.frombuffer(bytes(image.data), np.uint8).reshape(height, width),
                 take.mask(view, start + k))
-            assert message.log_time == origin + k * FRAME_NS
+            assert message.log_time == origin + (start + k) * FRAME_NS
         (_, pose), = topics[names.absolute(names.pose_topic(view))]
         position, _ = take.cameras[view].centre, None
         expected = take.world.points(position)
@@ -93,14 +95,14 @@ def test_independent_reader_sees_every_field_of_the_dataset(converted, small_dir
     take = open_take(small_dir)
     assert check_against_dataset(path, take) == take.num_frames
     stream = TakeStream(take)
-    assert summary.messages == take.num_frames * (5 + 2 * 4) + len(
+    assert summary.messages == take.num_frames * (5 + 1 + 2 * 4) + len(
         [t for t in stream.topics if t.role == 'latched'])
 
 
 @pytest.mark.parametrize('changes, open_options', [
     ({'mat_version': '7.3', 'rle_layout': 'B', 'rle_order': 'row'}, {'rle_order': 'row'}),
     ({'rle_layout': 'C', 'mat_version': None, 'face_base': 0}, {}),
-    ({}, {'up_axis': 'z', 'orientations': 'global'}),
+    ({}, {'up_axis': 'y_up', 'orientations': 'global'}),
 ])
 def test_variants_convert_exactly(make_take, tmp_path, changes, open_options):
     take = open_take(make_take(**changes), **open_options)
@@ -121,7 +123,8 @@ def test_frame_range_and_origin(small_dir, tmp_path):
 def test_static_topics_come_first_stamped_like_frame_0(converted):
     path, _ = converted
     records = decoded(path)
-    latched = {'/mpi08/mesh', '/mpi08/skeleton'} | {f'/mpi08/cam{v:02d}/pose' for v in range(4)}
+    latched = {'/mpi08/mesh', '/mpi08/skeleton', '/mpi08/cameras', '/mpi08/take_info',
+               '/tf_static'} | {f'/mpi08/cam{v:02d}/pose' for v in range(4)}
     first = [channel.topic for _, channel, _, _ in records[:len(latched)]]
     assert set(first) == latched
     assert {m.log_time for _, _, m, _ in records[:len(latched)]} == {DEFAULT_ORIGIN_NS}
@@ -144,7 +147,7 @@ def test_rosbags_reads_the_file_as_a_rosbag2_mcap(converted, small_dir):
                 np.testing.assert_array_equal(np.asarray(msg.data).reshape(120, 160),
                                               take.mask(1, 2))
         qos = {c.topic: c.ext.offered_qos_profiles[0] for c in reader.connections}
-    assert counts['/mpi08/imu/chest_neck'] == take.num_frames and counts['/mpi08/mesh'] == 1
+    assert counts['/mpi08/imu/upper_back'] == take.num_frames and counts['/mpi08/mesh'] == 1
     assert qos['/mpi08/mesh'].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/mpi08/cam00/silhouette'].durability.name == 'VOLATILE'
     assert qos['/mpi08/cam00/silhouette'].depth == 100
@@ -162,13 +165,20 @@ def test_schemas_channels_and_rosbag2_metadata(converted):
     for schema in info.schemas.values():
         assert schema.encoding == 'ros2msg'
         assert schema.data.decode() == schemas.message_definition(schema.name)
+    # ... and that text is rosbag2's, byte for byte (literal full texts, test_schemas.py).
+    literal = {name: (FIXTURES / f'{name.replace("/", "_")}.txt').read_text()
+               for name in ('sensor_msgs/msg/Imu', 'visualization_msgs/msg/Marker',
+                            'tf2_msgs/msg/TFMessage')}
+    by_name = {schema.name: schema.data.decode() for schema in info.schemas.values()}
+    assert {name: by_name[name] for name in literal} == literal
     for channel in info.channels.values():
         assert channel.message_encoding == 'cdr'
         schema = info.schemas[channel.schema_id]
         assert channel.metadata['topic_type_hash'] == schemas.type_hash(schema.name)
         assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
         qos = yaml.safe_load(channel.metadata['offered_qos_profiles'])
-        latched = channel.topic in ('/mpi08/mesh', '/mpi08/skeleton') or 'pose' in channel.topic
+        latched = channel.topic in ('/mpi08/mesh', '/mpi08/skeleton', '/mpi08/cameras',
+                                    '/mpi08/take_info', '/tf_static') or 'pose' in channel.topic
         assert qos[0]['durability'] == ('transient_local' if latched else 'volatile')
         assert qos[0]['reliability'] == 'reliable'
     bag = yaml.safe_load(metadata['rosbag2']['serialized_metadata'])
@@ -176,16 +186,17 @@ def test_schemas_channels_and_rosbag2_metadata(converted):
     assert bag['message_count'] == summary.messages == info.statistics.message_count
     assert bag['starting_time']['nanoseconds_since_epoch'] == DEFAULT_ORIGIN_NS
     assert {t['topic_metadata']['name']: t['message_count'] for t in
-            bag['topics_with_message_count']}['/mpi08/imu/chest_neck'] == 24
+            bag['topics_with_message_count']}['/mpi08/imu/upper_back'] == 24
     assert info.statistics.channel_count == len(info.channels)
     assert info.chunk_indexes and all(index.message_index_offsets for index in info.chunk_indexes)
     provenance = metadata['mpi08']
     assert provenance['take'] == 'demo_walk_01' and provenance['fps'] == '40.0'
-    assert json.loads(provenance['views']) == [0, 1, 2, 3]
-    assert json.loads(provenance['sensors'])[0] == {'name': 'lknee_lankle', 'joint_id': 10,
-                                                    'body_part': 'lknee lankle'}
+    assert [v['view'] for v in json.loads(provenance['views'])] == [0, 1, 2, 3]
+    assert json.loads(provenance['sensors'])[0] == {
+        'name': 'left_shin', 'label': 'lknee lankle', 'joint_id': 10,
+        'topic': '/mpi08/imu/left_shin', 'frame_id': 'mpi08_imu_left_shin'}
     assert provenance['orientations'] == 'calibrated' and provenance['length_unit'] == 'mm'
-    files = {f['role']: f for f in json.loads(provenance['source_files'])}
+    files = {f['role']: f for f in json.loads(provenance['files'])}
     assert set(attachments) == {'MeshModel.dat', 'proj00.dat', 'proj01.dat', 'proj02.dat',
                                 'proj03.dat'}
     mesh = attachments['MeshModel.dat'].data
@@ -193,23 +204,19 @@ def test_schemas_channels_and_rosbag2_metadata(converted):
     assert files['mesh']['size'] == len(mesh)
 
 
-def test_schema_text_parses_and_matches_the_message_classes(converted):
-    from rosbags.typesys import get_types_from_msg
-    from rosbags.typesys.store import Typestore
+def test_schema_text_parses_and_matches_independent_definitions(converted):
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
     path, _ = converted
     with open(path, 'rb') as stream:
         info = make_reader(stream).get_summary()
-    import importlib
-
+    jazzy = get_typestore(Stores.ROS2_JAZZY)  # rosbags' own Jazzy definitions
     for schema in info.schemas.values():
         types = get_types_from_msg(schema.data.decode(), schema.name)
-        store = Typestore()
-        store.register(types)
-        fields = [name for name, _ in types[schema.name][1]]
-        package, _, name = schema.name.split('/')
-        cls = getattr(importlib.import_module(f'{package}.msg'), name)
-        assert fields == list(cls.get_fields_and_field_types()), schema.name
+        for name, definition in types.items():  # the root and every embedded type
+            theirs = jazzy.fielddefs[name]
+            assert [field for field, _ in definition[1]] == [field for field, _ in theirs[1]], \
+                name
 
 
 def test_same_inputs_give_byte_identical_files(small_dir, tmp_path):

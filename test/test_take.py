@@ -53,8 +53,8 @@ def test_explicit_length_unit(small_dir):
         open_take(small_dir, length_unit='inch')
 
 
-def test_up_axis_z_rotates_y_up_to_z_up():
-    world = WorldConvention(0.001, 'z')
+def test_up_axis_z_up_rotates_y_up_to_z_up():
+    world = WorldConvention(0.001, 'z_up')
     np.testing.assert_allclose(world.points([0, 1000, 0]), [0, 0, 1])
     np.testing.assert_allclose(world.points([0, 0, 1000]), [0, -1, 0])
     # An orientation that is identity in the y-up world becomes +90 deg about x.

@@ -11,14 +11,17 @@ import argparse
 import json
 import sys
 
+from ..options import STREAM_OPTIONS
 from ._common import (
     EXIT_ERROR,
     EXIT_OK,
+    add_options,
     add_take_arguments,
     open_take_from_args,
     print_error,
     print_warnings,
     run_main,
+    stream_options,
 )
 
 
@@ -28,12 +31,14 @@ def parser() -> argparse.ArgumentParser:
         prog='info', description='Inspect and validate an MPI08 take: files, frames, views, '
         'sensors, mesh and calibration checks.')
     add_take_arguments(p)
+    add_options(p, [o for o in STREAM_OPTIONS if o.name in ('frame_prefix', 'world_frame')])
     p.add_argument('--json', action='store_true', help='print a JSON object instead of text')
     return p
 
 
-def summary(take) -> dict:
-    """The take's facts as a JSON-ready dict (the ``--json`` output)."""
+def summary(take, frames) -> dict:
+    """The take's facts as a JSON-ready dict (the ``--json`` output); ``frames`` are the
+    stream's frame ids (:class:`~mpi08_ros.mapping.names.FrameIds`)."""
     from ..mapping import names
 
     width, height = take.image_size()
@@ -47,10 +52,10 @@ def summary(take) -> dict:
         'views': list(take.views),
         'image_size': [width, height],
         'orientations': take.orientation_variant,
-        'sensors': [{'name': name, 'joint_id': int(joint), 'body_part': part,
-                     'topic': names.absolute(names.imu_topic(name))}
-                    for name, joint, part in zip(take.sensors.names, take.sensors.joint_ids,
-                                                 take.sensors.body_parts)],
+        'sensors': [{'name': name, 'label': label, 'joint_id': int(joint),
+                     'topic': names.absolute(names.imu_topic(name)), 'frame_id': frames.imu(name)}
+                    for name, joint, label in zip(take.sensors.names, take.sensors.joint_ids,
+                                                  take.sensors.body_parts)],
         'mesh': {'vertices': take.mesh.num_vertices, 'faces': take.mesh.num_faces,
                  'joints': take.mesh.num_joints,
                  'skinning_weights': take.mesh.num_skinning_weights,
@@ -58,10 +63,13 @@ def summary(take) -> dict:
                  'height_m': take.mesh.height() * take.length_unit.scale},
         'length_unit': {'unit': take.length_unit.unit, 'reason': take.length_unit.reason},
         'up_axis': take.world.up_axis,
-        'calibration': {f'{view:02d}': {'p_relative_error': take.cameras[view].p_error,
-                                        'centre_m': take.world.points(
-                                            take.cameras[view].centre).tolist()}
-                        for view in take.views},
+        'world_frame': frames.world,
+        'calibration': {f'{view:02d}': {
+            'p_relative_error': take.cameras[view].p_error,
+            'rotation_orthonormality_error': take.cameras[view].orthonormality_error,
+            'rotation_correction': take.cameras[view].rotation_correction,
+            'centre_m': take.world.points(take.cameras[view].centre).tolist(),
+            'frame_id': frames.camera(view)} for view in take.views},
         'rle': {f'{view:02d}': {'layout': take.silhouettes[view].layout,
                                 'order': take.silhouettes[view].order}
                 for view in take.views},
@@ -96,17 +104,20 @@ def _print_text(info: dict) -> None:
     print(f'views: {" ".join(f"{v:02d}" for v in info["views"])} (image {width}x{height})')
     print(f'sensors ({info["orientations"]}):')
     for sensor in info['sensors']:
-        print(f'  {sensor["name"]:<20} joint {sensor["joint_id"]:<6} {sensor["topic"]}')
+        print(f'  {sensor["name"]:<14} label {sensor["label"]!r:<18} joint '
+              f'{sensor["joint_id"]:<6} {sensor["topic"]:<26} frame {sensor["frame_id"]}')
     mesh = info['mesh']
     print(f'mesh: {mesh["vertices"]} vertices, {mesh["faces"]} faces ({mesh["face_index_base"]}-'
           f'based ids), {mesh["joints"]} joints, {mesh["skinning_weights"]} skinning weights; '
           f'height {mesh["height_m"]:.3f} m; unit {info["length_unit"]["reason"]}; '
           f'up axis {info["up_axis"]}')
-    print('calibration (P vs [K|0]M relative error; camera centre in m):')
+    print(f'calibration (P vs [K|0]M relative error; max |A^T A - I| of M\'s rotation; camera '
+          f'centre in m, {info["up_axis"]}, frame {info["world_frame"]}):')
     for view, check in info['calibration'].items():
         x, y, z = check['centre_m']
         rle = info['rle'][view]
-        print(f'  view {view}: {check["p_relative_error"]:.2e}  centre ({x:.3f}, {y:.3f}, '
+        print(f'  view {view}: {check["p_relative_error"]:.2e}  rotation '
+              f'{check["rotation_orthonormality_error"]:.1e}  centre ({x:.3f}, {y:.3f}, '
               f'{z:.3f})  RLE layout {rle["layout"]}, {rle["order"]}-major')
 
 
@@ -126,9 +137,11 @@ def run(args: argparse.Namespace) -> int:
             print_error(f'{args.take_dir} holds {len(takes)} takes: {", ".join(takes)}; choose '
                         f'one with --take <actor>_<seq>_<take>')
             return EXIT_ERROR
+    from ..mapping.names import FrameIds
+
     take = open_take_from_args(args)
     print_warnings(take.warnings)
-    info = summary(take)
+    info = summary(take, FrameIds.of(stream_options(args)))
     if args.json:
         print(json.dumps(info, indent=2))
     else:

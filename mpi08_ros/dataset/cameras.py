@@ -45,8 +45,12 @@ class Camera:
         view: the view number (``??`` of the file name; None for a stream).
         P: (3, 4) projection matrix as stored (pixels from world points).
         K: (3, 3) intrinsics, pixels; [0, 0] is the centre of the top-left pixel.
-        M: (4, 4) world-to-camera transform, file length unit.
-        centre: (3,) camera centre in the world, ``-A^-1 b``, file length unit.
+        M: (4, 4) world-to-camera transform as stored, file length unit.
+        rotation: (3, 3) the nearest rotation to M's A (SVD, det +1): world to camera.
+            Used for the pose, TF, frustum and centre alike.
+        centre: (3,) camera centre in the world, ``-R^T b``, file length unit.
+        orthonormality_error: max |A^T A - I| of the file's A.
+        rotation_correction: max |A - R|: how far orthonormalising moved A.
         p_error: relative error of P against s[K|0]M for the best s (the larger of
             the 3x3 part's and the last column's Frobenius errors).
         warnings: problems that did not stop parsing.
@@ -57,14 +61,25 @@ class Camera:
     P: np.ndarray
     K: np.ndarray
     M: np.ndarray
+    rotation: np.ndarray
     centre: np.ndarray
     p_error: float
+    orthonormality_error: float
+    rotation_correction: float
     warnings: tuple[DatasetWarning, ...] = field(default=())
 
     @property
     def rotation_camera_to_world(self) -> np.ndarray:
-        """(3, 3) orientation of the optical frame in the world, A^-1 = A^T."""
-        return self.M[:3, :3].T
+        """(3, 3) orientation of the optical frame in the world, R^T."""
+        return self.rotation.T
+
+
+def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
+    """The rotation closest to a 3x3 matrix in the Frobenius norm (SVD: U V^T, det +1)."""
+    u, _, vt = np.linalg.svd(matrix)
+    if np.linalg.det(u @ vt) < 0:
+        u[:, -1] = -u[:, -1]
+    return u @ vt
 
 
 def _blocks(lines: list[tuple[int, list[str]]], path: Path) -> dict[str, tuple[int, list]]:
@@ -156,7 +171,8 @@ def read_camera(source: Source, view: int | None = None) -> Camera:
     if ortho > ROTATION_WARN:
         warnings.append(DatasetWarning(path, f'M\'s rotation is only roughly orthonormal '
                                        f'(|A^T A - I| up to {ortho:.3g})', line=m_line))
-    centre = -np.linalg.solve(A, b)
+    rotation = nearest_rotation(A)
+    centre = -rotation.T @ b
 
     reference = np.hstack([K, np.zeros((3, 1))]) @ M
     denominator = float(np.sum(reference * reference))
@@ -175,5 +191,7 @@ def read_camera(source: Source, view: int | None = None) -> Camera:
         warnings.append(DatasetWarning(
             path, f'P differs from [K|0]M by a relative error of {p_error:.3g} (> {P_WARN:g})',
             line=p_line))
-    return Camera(path=path, view=view, P=P, K=K, M=M, centre=centre, p_error=p_error,
+    return Camera(path=path, view=view, P=P, K=K, M=M, rotation=rotation, centre=centre,
+                  p_error=p_error, orthonormality_error=ortho,
+                  rotation_correction=float(np.max(np.abs(A - rotation))),
                   warnings=tuple(warnings))

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import OptionError
-from ..options import VIEWS, TakeOptions
+from ..options import SENSOR_NAMES, VIEWS, TakeOptions
 from .cameras import Camera, read_camera
 from .discovery import Inventory, TakeFiles, scan, select_take
 from .errors import DatasetError, DatasetWarning
@@ -23,6 +23,13 @@ from .world import LengthUnit, WorldConvention, decide_length_unit
 
 #: The frame rate of the MPI08 recordings, used if a file states none.
 DEFAULT_FPS = 40.0
+#: MPI08's five sensors in the order the format description gives (left shin, right
+#: shin, upper back, left hand, right hand): their names whatever the labels say (the
+#: description's own example labels have typos, e.g. "rknee lankle" for the right shin).
+MPI08_SENSOR_NAMES = ('left_shin', 'right_shin', 'upper_back', 'left_hand', 'right_hand')
+#: Quaternions further than this from unit norm are normalised (silently below the
+#: reader's warning threshold): every orientation handed on is unit to 1e-9.
+UNIT_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -139,6 +146,14 @@ class Take:
             out.append(SourceFile(role, path, os.path.getsize(path), digest.hexdigest()))
         return out
 
+    def sensor_positions(self) -> np.ndarray:
+        """(S, 3) rest-pose position of each sensor's joint, file units, dataset world;
+        the mesh's centroid for a joint id that names no listed joint (warned at open)."""
+        index = {int(joint): k for k, joint in enumerate(self.mesh.joint_ids)}
+        centroid = self.mesh.vertices.mean(axis=0)
+        return np.array([self.mesh.joint_positions[index[int(joint)]] if int(joint) in index
+                         else centroid for joint in self.sensors.joint_ids])
+
     def _check(self, frame: int) -> None:
         if not 0 <= frame < self.num_frames:
             raise IndexError(f'frame {frame} out of range 0..{self.num_frames - 1}')
@@ -203,6 +218,8 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
     warnings += mesh.warnings
     sensors = read_sensor_stream(files.sensors[options.orientations])
     warnings += sensors.warnings
+    sensors = _named_unit_sensors(sensors, options.sensor_names)
+    warnings += _unplaced_sensors(sensors, mesh)
     cameras = {}
     silhouettes = {}
     for view in usable:
@@ -228,6 +245,34 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
         world=WorldConvention(unit.scale, options.up_axis), warnings=tuple(warnings),
         options=options, inputs=_input_files(inventory, files),
     )
+
+
+def _named_unit_sensors(sensors: SensorStream, given: tuple[str, ...]) -> SensorStream:
+    """The stream with its final names (given, MPI08's five, or the sanitised labels) and
+    every quaternion unit to :data:`UNIT_TOLERANCE`."""
+    if given:
+        if len(given) != sensors.num_sensors:
+            raise SENSOR_NAMES.error(
+                f'{len(given)} names given, but {sensors.path.name} has {sensors.num_sensors} '
+                f'sensors (labels: {", ".join(repr(p) for p in sensors.body_parts)})')
+        names = tuple(given)
+    elif sensors.num_sensors == len(MPI08_SENSOR_NAMES):
+        names = MPI08_SENSOR_NAMES
+    else:
+        names = sensors.names
+    quaternions = sensors.quaternions
+    norms = np.linalg.norm(quaternions, axis=-1, keepdims=True)
+    off = np.abs(norms - 1.0) > UNIT_TOLERANCE
+    if np.any(off):
+        quaternions = np.where(off, quaternions / norms, quaternions)
+    return replace(sensors, names=names, quaternions=quaternions)
+
+
+def _unplaced_sensors(sensors: SensorStream, mesh: Mesh) -> list[DatasetWarning]:
+    listed = {int(joint) for joint in mesh.joint_ids}
+    return [DatasetWarning(sensors.path, f'sensor {name}: joint id {int(joint)} is not a listed '
+                           f'joint of the mesh; its TF frame is placed at the mesh centroid')
+            for name, joint in zip(sensors.names, sensors.joint_ids) if int(joint) not in listed]
 
 
 def _usable_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list[int]:

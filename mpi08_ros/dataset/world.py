@@ -2,8 +2,9 @@
 
 The database does not state its length unit, so it is decided from the mesh's
 size; ROS (REP-103) wants metres. The MPI08 world is y-up; REP-103 is z-up, so
-``up_axis='z'`` rotates world geometry and world-referenced orientations by +90
-degrees about x (y goes to z) so that RViz shows the person standing.
+``up_axis='z_up'`` (the default) rotates world geometry and world-referenced
+orientations by +90 degrees about x (y goes to z) so that RViz and Foxglove show
+the person standing on their grid; ``y_up`` hands the data over as stored.
 Intrinsics (pixels) are unaffected by either choice.
 """
 
@@ -86,11 +87,11 @@ class WorldConvention:
 
     Attributes:
         scale: metres per file length unit.
-        up_axis: ``y`` (as stored) or ``z`` (rotated +90 degrees about x).
+        up_axis: ``z_up`` (rotated +90 degrees about x) or ``y_up`` (as stored).
     """
 
     scale: float = 1.0
-    up_axis: str = 'y'
+    up_axis: str = UP_AXIS.default
 
     def __post_init__(self) -> None:
         UP_AXIS.check(self.up_axis)
@@ -98,12 +99,12 @@ class WorldConvention:
     @property
     def rotation(self) -> np.ndarray:
         """(3, 3) rotation from the dataset world to the ROS world frame."""
-        return _Y_UP_TO_Z_UP if self.up_axis == 'z' else np.eye(3)
+        return _Y_UP_TO_Z_UP if self.up_axis == 'z_up' else np.eye(3)
 
     def points(self, points: np.ndarray) -> np.ndarray:
         """(..., 3) file-unit world points to metres in the ROS world frame."""
         points = np.asarray(points, dtype=np.float64) * self.scale
-        return points @ self.rotation.T if self.up_axis == 'z' else points
+        return points @ self.rotation.T if self.up_axis == 'z_up' else points
 
     def orientation_matrix(self, rotation: np.ndarray) -> np.ndarray:
         """(3, 3) orientation of a frame in the dataset world to the ROS world."""
@@ -112,6 +113,6 @@ class WorldConvention:
     def quaternions_wxyz(self, quaternions: np.ndarray) -> np.ndarray:
         """(..., 4) world-referenced (w, x, y, z) orientations to the ROS world."""
         quaternions = np.asarray(quaternions, dtype=np.float64)
-        if self.up_axis == 'y':
+        if self.up_axis == 'y_up':
             return quaternions
         return quat_multiply(np.broadcast_to(_Y_UP_TO_Z_UP_WXYZ, quaternions.shape), quaternions)

@@ -300,3 +300,48 @@ class BlobTemplate:
         _pack_stamp(buffer, stamp_ns)
         buffer[head + self.length:self.size] = bytes(self.size - head - self.length)
         return np.frombuffer(buffer, dtype=np.uint8, count=self.length, offset=head)
+
+
+class SequenceTemplate:
+    """A message whose only field is a sequence of stamped messages -- tf2_msgs/TFMessage
+    (``geometry_msgs/TransformStamped[] transforms``) -- encoded without its generated
+    class, which a pip-only install does not have: a uint32 count, then the elements,
+    aligned from the payload start as CDR requires.
+
+    Args:
+        elements: the stamped elements (all of one type).
+        field: a top-level field of the elements whose offset :meth:`set` patches
+            (``transform``: seven float64, translation then rotation).
+    """
+
+    __slots__ = ('_buffer', '_stamps', '_fields')
+
+    def __init__(self, elements: list[Any], field: str | None = None) -> None:
+        writer = CdrWriter()
+        writer.primitive('I', 4, len(elements))
+        self._stamps: list[int] = []
+        self._fields: list[int] = []
+        for element in elements:
+            _check_stamped(element)
+            writer.align(4)  # header.stamp.sec, an int32, is each element's first datum
+            self._stamps.append(len(writer.buffer))
+            offsets: dict[str, int] = {}
+            _encode_into(writer, element, _plan(type(element)), (field,) if field else (),
+                         offsets)
+            if field:
+                self._fields.append(offsets[field])
+        self._buffer = bytearray(_pad_to_wire(writer.buffer))
+
+    def set_stamp(self, stamp_ns: int) -> None:
+        """Set every element's ``header.stamp``."""
+        sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+        for offset in self._stamps:
+            _STAMP.pack_into(self._buffer, offset, sec, nanosec)
+
+    def set(self, element: int, packer: struct.Struct, *values: Any, skip: int = 0) -> None:
+        """Overwrite element ``element``'s marked field, from ``skip`` bytes into it."""
+        packer.pack_into(self._buffer, self._fields[element] + skip, *values)
+
+    def to_bytes(self) -> bytes:
+        """The message's current bytes (a copy)."""
+        return bytes(self._buffer)

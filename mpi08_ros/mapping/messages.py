@@ -14,13 +14,18 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
 from sensor_msgs.msg import CameraInfo, Image, Imu
-from std_msgs.msg import ColorRGBA, Header
+from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ..dataset import Camera, Mesh, WorldConvention
 from ..dataset.world import matrix_to_quaternion_wxyz
 
 MESH_COLOR = (0.85, 0.65, 0.5, 1.0)
+CAMERA_COLOR = (0.2, 0.8, 0.3, 1.0)
+#: Depth of the drawn camera frustums and height of their labels, metres.
+FRUSTUM_DEPTH_M = 0.5
+LABEL_HEIGHT_M = 0.12
+FRUSTUM_WIDTH_M = 0.01
 BONE_COLOR = (0.1, 0.4, 0.9, 1.0)
 JOINT_COLOR = (0.95, 0.2, 0.2, 1.0)
 #: Line width of skeleton bones and diameter of joint spheres, metres.
@@ -94,15 +99,67 @@ def camera_pose_message(camera: Camera, world: WorldConvention, stamp: Time,
     return PoseStamped(header=_header(stamp, world_frame), pose=_pose(*camera_pose(camera, world)))
 
 
-def camera_transform_message(camera: Camera, world: WorldConvention, stamp: Time,
-                             world_frame: str, camera_frame: str) -> TransformStamped:
-    """geometry_msgs/TransformStamped world -> cam<NN> (for /tf_static)."""
-    position, q_wxyz = camera_pose(camera, world)
-    msg = TransformStamped(header=_header(stamp, world_frame), child_frame_id=camera_frame)
+def transform_message(position, q_wxyz, stamp: Time, parent: str,
+                      child: str) -> TransformStamped:
+    """geometry_msgs/TransformStamped parent -> child: child's origin (metres) and
+    orientation (w, x, y, z) in the parent frame."""
+    msg = TransformStamped(header=_header(stamp, parent), child_frame_id=child)
     x, y, z = (float(c) for c in position)
     msg.transform.translation = Vector3(x=x, y=y, z=z)
     msg.transform.rotation = ros_quaternion(q_wxyz)
     return msg
+
+
+def camera_transform_message(camera: Camera, world: WorldConvention, stamp: Time,
+                             world_frame: str, camera_frame: str) -> TransformStamped:
+    """geometry_msgs/TransformStamped world -> the camera's optical frame (/tf_static)."""
+    return transform_message(*camera_pose(camera, world), stamp, world_frame, camera_frame)
+
+
+def frustum_corners(camera: Camera, width: int, height: int, world: WorldConvention,
+                    depth_m: float = FRUSTUM_DEPTH_M) -> np.ndarray:
+    """(4, 3) world points (metres) of the image's corners -- the outer edges of the
+    corner pixels, clockwise from top-left -- at ``depth_m`` along the optical axis."""
+    pixels = np.array([[-0.5, -0.5, 1.0], [width - 0.5, -0.5, 1.0],
+                       [width - 0.5, height - 0.5, 1.0], [-0.5, height - 0.5, 1.0]])
+    rays = np.linalg.solve(camera.K, pixels.T).T  # optical frame, z = 1
+    in_world = (rays * depth_m) @ world.orientation_matrix(camera.rotation_camera_to_world).T
+    return world.points(camera.centre) + in_world
+
+
+def camera_markers(cameras: dict[int, Camera], sizes: dict[int, tuple[int, int]],
+                   world: WorldConvention, stamp: Time, world_frame: str) -> MarkerArray:
+    """visualization_msgs/MarkerArray of the rig in the world frame (no TF needed): per
+    camera a LINE_LIST frustum (ns ``mpi08_cameras/frustum``, id = view; apex at the
+    camera centre, 0.5 m deep) and a TEXT_VIEW_FACING label ``cam<NN>`` at the centre
+    (ns ``mpi08_cameras/label``)."""
+    markers = []
+    for view, camera in sorted(cameras.items()):
+        apex = world.points(camera.centre)
+        corners = frustum_corners(camera, *sizes[view], world)
+        lines = []
+        for k in range(4):
+            lines += [apex, corners[k], corners[k], corners[(k + 1) % 4]]
+        frustum = Marker(header=_header(stamp, world_frame), ns='mpi08_cameras/frustum',
+                         id=view, type=Marker.LINE_LIST, action=Marker.ADD,
+                         color=_color(CAMERA_COLOR))
+        frustum.pose.orientation.w = 1.0
+        frustum.scale = Vector3(x=FRUSTUM_WIDTH_M, y=0.0, z=0.0)
+        frustum.points = _points(np.array(lines))
+        label = Marker(header=_header(stamp, world_frame), ns='mpi08_cameras/label', id=view,
+                       type=Marker.TEXT_VIEW_FACING, action=Marker.ADD,
+                       color=_color(CAMERA_COLOR), text=f'cam{view:02d}')
+        x, y, z = (float(c) for c in apex)
+        label.pose.position = Point(x=x, y=y, z=z)
+        label.pose.orientation.w = 1.0
+        label.scale = Vector3(x=0.0, y=0.0, z=LABEL_HEIGHT_M)
+        markers += [frustum, label]
+    return MarkerArray(markers=markers)
+
+
+def take_info_message(description: str) -> String:
+    """std_msgs/String carrying the take's description (JSON)."""
+    return String(data=description)
 
 
 def _color(rgba) -> ColorRGBA:

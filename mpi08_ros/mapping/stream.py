@@ -12,9 +12,11 @@ went on the wire.
 
 from __future__ import annotations
 
+import json
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -23,19 +25,27 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..dataset import Take
+from std_msgs.msg import String
+
+from ..dataset import Take, frame_range
 from ..options import StreamOptions
 from . import cdr, messages, names
-from .stamps import time_msg
+from .description import describe_take
+from .stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
 from .topics import CLOCK, FRAME, LATCHED, Topic
 
 try:  # tf2_msgs exists on a real ROS install, not from PyPI
     from tf2_msgs.msg import TFMessage
 except ImportError:  # pragma: no cover - depends on the installation
     TFMessage = None
+#: /tf and /tf_static are encoded without tf2_msgs (see cdr.SequenceTemplate), so they
+#: are recorded everywhere and published where the class exists.
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
 
 #: geometry_msgs/Quaternion on the wire: x, y, z, w as float64.
 _QUATERNION = struct.Struct('<dddd')
+#: Bytes from the start of geometry_msgs/Transform to its rotation (after translation).
+_ROTATION_IN_TRANSFORM = 24
 
 #: write(topic index, bytes) and reserve(topic index, length) -> buffer to fill.
 Write = Callable[[int, bytes], None]
@@ -65,19 +75,32 @@ class _ViewTopics:
 
 
 class TakeStream:
-    """The serialised messages of one take.
+    """The serialised messages of one take, stamped by the one stamp rule.
 
     Args:
         take: the opened take (its views and sensors are all streamed).
         options: naming and QoS of the topics.
+        start_frame, end_frame: the inclusive range played or converted (-1 = last).
+        origin_ns: the stamp origin: frame f of pass p is stamped
+            ``origin_ns + (p*N + f) / fps`` (see :mod:`.stamps`).
         publish_clock: include a ``/clock`` topic (one message before each frame).
-        include_tf: write ``/tf_static`` (only possible where tf2_msgs exists).
+        resolve: relative topic name -> the name subscribers see (for take_info).
+
+    Raises:
+        OptionError: a frame range outside the take.
     """
 
     def __init__(self, take: Take, options: StreamOptions | None = None, *,
-                 publish_clock: bool = False, include_tf: bool = True) -> None:
+                 start_frame: int = 0, end_frame: int = -1,
+                 origin_ns: int = DEFAULT_ORIGIN_NS, publish_clock: bool = False,
+                 resolve: Callable[[str], str] = names.absolute) -> None:
         self.take = take
         self.options = options or StreamOptions()
+        self.frames = names.FrameIds.of(self.options)
+        self.start, self.end = frame_range(take.num_frames, start_frame, end_frame)
+        self.origin_ns = origin_ns
+        self._resolve = resolve
+        self._description: dict[str, Any] | None = None
         self.topics: list[Topic] = []
         self._index: dict[str, int] = {}
         self._scratch: dict[int, bytearray] = {}
@@ -90,19 +113,22 @@ class TakeStream:
         self._imus = [
             _ImuTopic(self._add(names.imu_topic(sensor), Imu, FRAME), cdr.MessageTemplate(
                 messages.imu_message((1.0, 0.0, 0.0, 0.0), placeholder,
-                                     names.imu_frame_id(sensor)), ['orientation']))
+                                     self.frames.imu(sensor)), ['orientation']))
             for sensor in take.sensors.names]
+        self._tf = self._add_tf(names.TF_TOPIC, FRAME) if self.options.imu_tf else None
+        self._imu_tf = self._imu_transforms(placeholder) if self.options.imu_tf else None
         self._views = [self._view_topics(view, placeholder) for view in take.views]
         self._poses = [self._add(names.pose_topic(view), PoseStamped, LATCHED)
                        for view in take.views]
         self._mesh = self._add(names.MESH_TOPIC, Marker, LATCHED)
         self._skeleton = self._add(names.SKELETON_TOPIC, MarkerArray, LATCHED)
-        self._tf = (self._add(names.TF_STATIC_TOPIC, TFMessage, LATCHED)
-                    if include_tf and TFMessage is not None else None)
+        self._cameras = self._add(names.CAMERAS_TOPIC, MarkerArray, LATCHED)
+        self._take_info = self._add(names.TAKE_INFO_TOPIC, String, LATCHED)
+        self._tf_static = self._add_tf(names.TF_STATIC_TOPIC, LATCHED)
 
     def _view_topics(self, view: int, placeholder: Time) -> _ViewTopics:
         width, height = self.take.image_size(view)
-        frame_id = names.camera_frame_id(view)
+        frame_id = self.frames.camera(view)
         info = cdr.MessageTemplate(messages.camera_info_message(
             self.take.cameras[view], width, height, placeholder, frame_id))
         empty = messages.silhouette_message(np.zeros((0, 0), np.uint8), placeholder, frame_id)
@@ -112,10 +138,24 @@ class TakeStream:
             info=info, image_topic=self._add(names.silhouette_topic(view), Image, FRAME),
             image=cdr.BlobTemplate(empty, 'data', height * width), height=height, width=width)
 
+    def _imu_transforms(self, placeholder: Time) -> cdr.SequenceTemplate:
+        """world -> each IMU frame, at its joint's rest-pose position (metres)."""
+        positions = self.take.world.points(self.take.sensor_positions())
+        transforms = [messages.transform_message(position, (1.0, 0.0, 0.0, 0.0), placeholder,
+                                                 self.frames.world, self.frames.imu(sensor))
+                      for position, sensor in zip(positions, self.take.sensors.names)]
+        return cdr.SequenceTemplate(transforms, 'transform')
+
     def _add(self, name: str, msg_class: type, role: str) -> int:
-        self._index[name] = len(self.topics)
-        self.topics.append(Topic.of(name, msg_class, role))
-        return self._index[name]
+        return self._append(Topic.of(name, msg_class, role))
+
+    def _add_tf(self, name: str, role: str) -> int:
+        return self._append(Topic(name, TF_TYPE, role, TFMessage))
+
+    def _append(self, topic: Topic) -> int:
+        self._index[topic.name] = len(self.topics)
+        self.topics.append(topic)
+        return self._index[topic.name]
 
     def topic_index(self, name: str) -> int:
         """Index into :attr:`topics` of a topic name."""
@@ -126,9 +166,29 @@ class TakeStream:
         """Index of ``/clock``, or None when not streamed."""
         return self._clock
 
-    def static_messages(self, stamp_ns: int) -> list[tuple[int, bytes]]:
-        """(topic index, CDR bytes) of the latched topics, stamped ``stamp_ns``."""
-        take, stamp, world_frame = self.take, time_msg(stamp_ns), self.options.world_frame
+    @property
+    def frames_per_pass(self) -> int:
+        """N: frames in the played range."""
+        return self.end - self.start + 1
+
+    def stamp_ns(self, index: int, loop_pass: int = 0) -> int:
+        """The header stamp of frame ``index`` (absolute) in loop pass ``loop_pass``."""
+        return frame_stamp_ns(self.origin_ns, index, self.take.fps, loop_pass,
+                              self.frames_per_pass)
+
+    def description(self) -> dict[str, Any]:
+        """The take_info content (and the MCAP ``mpi08`` record's); computed once (it
+        hashes every source file)."""
+        if self._description is None:
+            self._description = describe_take(
+                self.take, self.frames, first_frame=self.start, last_frame=self.end,
+                origin_ns=self.origin_ns, imu_tf=self.options.imu_tf, resolve=self._resolve)
+        return self._description
+
+    def static_messages(self) -> list[tuple[int, bytes]]:
+        """(topic index, CDR bytes) of the latched topics, stamped like the first frame."""
+        take, stamp_ns = self.take, self.stamp_ns(self.start)
+        stamp, world_frame = time_msg(stamp_ns), self.frames.world
         out = []
         for topic, view in zip(self._poses, take.views):
             out.append((topic, cdr.serialize(messages.camera_pose_message(
@@ -137,20 +197,24 @@ class TakeStream:
             take.mesh, take.world, stamp, world_frame))))
         out.append((self._skeleton, cdr.serialize(messages.skeleton_markers(
             take.mesh, take.world, stamp, world_frame))))
-        if self._tf is not None:
-            transforms = [messages.camera_transform_message(
-                take.cameras[view], take.world, stamp, world_frame,
-                names.camera_frame_id(view)) for view in take.views]
-            out.append((self._tf, cdr.serialize(TFMessage(transforms=transforms))))
+        sizes = {view: take.image_size(view) for view in take.views}
+        out.append((self._cameras, cdr.serialize(messages.camera_markers(
+            take.cameras, sizes, take.world, stamp, world_frame))))
+        out.append((self._take_info, cdr.serialize(messages.take_info_message(
+            json.dumps(self.description())))))
+        transforms = [messages.camera_transform_message(
+            take.cameras[view], take.world, stamp, world_frame, self.frames.camera(view))
+            for view in take.views]
+        out.append((self._tf_static, cdr.SequenceTemplate(transforms).to_bytes()))
         return out
 
     def clock_message(self, stamp_ns: int) -> bytes:
         """CDR bytes of a rosgraph_msgs/Clock at ``stamp_ns``."""
         return cdr.serialize(Clock(clock=time_msg(stamp_ns)))
 
-    def frame_messages(self, index: int, stamp_ns: int) -> list[tuple[int, bytes]]:
+    def frame_messages(self, index: int, loop_pass: int = 0) -> list[tuple[int, bytes]]:
         """(topic index, CDR bytes) of every per-frame message of frame ``index``:
-        the IMUs in sensor order, then camera_info and silhouette per view.
+        the IMUs in sensor order, /tf, then camera_info and silhouette per view.
 
         Not thread-safe: images are decoded into one reused buffer per topic
         before being copied out (a fresh 1 MB buffer per image costs page faults).
@@ -164,17 +228,25 @@ class TakeStream:
             out.append((topic, buffer))
             return memoryview(buffer)
 
-        self.write_frame(index, stamp_ns, lambda topic, data: out.append((topic, data)), reserve)
+        self.write_frame(index, loop_pass, lambda topic, data: out.append((topic, data)),
+                         reserve)
         return [(topic, data if isinstance(data, bytes) else bytes(data)) for topic, data in out]
 
-    def write_frame(self, index: int, stamp_ns: int, write: Write, reserve: Reserve) -> None:
-        """Emit frame ``index`` in order: small messages through ``write(topic,
-        bytes)``, each silhouette into the buffer ``reserve(topic, length)``
-        returns (e.g. space in an MCAP chunk), so 1 MB masks are written once."""
-        for imu, quaternion in zip(self._imus, self._quaternions[index].tolist()):
+    def write_frame(self, index: int, loop_pass: int, write: Write, reserve: Reserve) -> None:
+        """Emit frame ``index`` of pass ``loop_pass`` in order: small messages through
+        ``write(topic, bytes)``, each silhouette into the buffer ``reserve(topic,
+        length)`` returns (e.g. space in an MCAP chunk), so 1 MB masks are written once."""
+        stamp_ns = self.stamp_ns(index, loop_pass)
+        quaternions = self._quaternions[index].tolist()
+        for imu, quaternion in zip(self._imus, quaternions):
             imu.template.set_stamp(stamp_ns)
             imu.template.set('orientation', _QUATERNION, *quaternion)
             write(imu.topic, imu.template.to_bytes())
+        if self._imu_tf is not None and self._tf is not None:
+            self._imu_tf.set_stamp(stamp_ns)
+            for k, quaternion in enumerate(quaternions):
+                self._imu_tf.set(k, _QUATERNION, *quaternion, skip=_ROTATION_IN_TRANSFORM)
+            write(self._tf, self._imu_tf.to_bytes())
         for view in self._views:
             view.info.set_stamp(stamp_ns)
             write(view.info_topic, view.info.to_bytes())

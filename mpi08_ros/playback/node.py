@@ -33,24 +33,22 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from std_srvs.srv import Trigger
 
-from ..dataset import Take, frame_range, open_take
+from ..dataset import Take, open_take
 from ..errors import Mpi08Error, OptionError
-from ..mapping.stamps import frame_stamp_ns
+from ..mapping.description import as_metadata
+from ..mapping.stamps import origin_for
 from ..mapping.stream import TakeStream
 from ..mapping.topics import CLOCK, FRAME
 from ..options import RATE, Option
-from ..recording.recorder import (
-    TakeRecorder,
-    calibration_attachments,
-    provenance,
-    recorded_topics,
-)
+from ..recording.recorder import TakeRecorder, calibration_attachments, recorded_topics
 from .config import PARAMETERS, PlaybackConfig, config_from_values, config_values
 from .ros_qos import qos_profile
 from .scheduler import PlayItem, Scheduler
 from .stats import PlaybackStats
 
 NODE_NAME = 'mpi08_playback'
+#: /clock keeps coming at this period while paused (as ros2 bag play --clock does).
+PAUSED_CLOCK_PERIOD_S = 0.1
 #: Frames decoded ahead of their deadlines.
 PREFETCH_FRAMES = 4
 #: Longest wait at the end for reliable subscribers to acknowledge the last frames.
@@ -117,14 +115,26 @@ class PlaybackNode(Node):
         self.take = take if take is not None else self._open_take()
         for warning in self.take.warnings:
             self.get_logger().warning(str(warning))
-        self.start_frame, self.end_frame = frame_range(
-            self.take.num_frames, self.config.start_frame, self.config.end_frame)
-        self.stream = TakeStream(self.take, self.config.stream,
-                                 publish_clock=self.config.publish_clock)
-        self._publishers: list[Publisher] = [
+        # The stamp rule's origin: the first played frame is stamped with the clock now.
+        now_ns = self.get_clock().now().nanoseconds or time.time_ns()
+        self.stream = TakeStream(
+            self.take, self.config.stream, start_frame=self.config.start_frame,
+            end_frame=self.config.end_frame, publish_clock=self.config.publish_clock,
+            origin_ns=origin_for(now_ns, max(self.config.start_frame, 0), self.take.fps),
+            resolve=self._resolve)
+        self.start_frame, self.end_frame = self.stream.start, self.stream.end
+        self.origin_ns = self.stream.origin_ns
+        self._topic_publishers: list[Publisher | None] = [
             self.create_publisher(topic.msg_class, topic.name,
                                   qos_profile(topic.role, self.config.stream.qos_depth))
-            for topic in self.stream.topics]
+            if topic.msg_class is not None else None for topic in self.stream.topics]
+        unpublished = [t.name for t, p in zip(self.stream.topics, self._topic_publishers)
+                       if p is None]
+        if unpublished:
+            self.get_logger().info(
+                f'tf2_msgs is not installed here: {" and ".join(unpublished)} are not published '
+                f'(recordings still hold them); camera poses are on mpi08/camNN/pose and the '
+                f'rig on mpi08/cameras')
 
         self._lock = threading.Lock()
         self._wake = threading.Event()
@@ -135,8 +145,8 @@ class PlaybackNode(Node):
                                    self.config.rate, self.config.loop, self.config.start_paused,
                                    time.monotonic())
         self.stats = PlaybackStats(late_threshold=0.5 / (self.take.fps * self.config.rate))
-        self.origin_ns = self.get_clock().now().nanoseconds or time.time_ns()
-        self._static_messages = self.stream.static_messages(self.origin_ns)
+        self._static_messages = self.stream.static_messages()
+        self._last_clock = 0.0
         for name, handler in (('pause', self._on_pause), ('resume', self._on_resume),
                               ('toggle_paused', self._on_toggle), ('step', self._on_step)):
             self.create_service(Trigger, f'~/{name}', handler)
@@ -161,6 +171,10 @@ class PlaybackNode(Node):
                 f'{list(self.take.views)}, {len(self.take.sensors.names)} IMUs'
                 f'{", paused" if config.start_paused else ""}'
                 f'{f", recording to {config.record}" if config.record else ""}')
+
+    def _resolve(self, topic: str) -> str:
+        """A relative topic name as this node's publishers resolve it."""
+        return self.resolve_topic_name(topic)
 
     def _open_take(self) -> Take:
         take_dir = self.config.take_dir
@@ -275,13 +289,12 @@ class PlaybackNode(Node):
     # --- recording ----------------------------------------------------------------------
 
     def _start_recording(self, path: Path) -> None:
-        resolved = [publisher.topic_name for publisher in self._publishers]
+        resolved = [self._resolve(topic.name) for topic in self.stream.topics]
         topics = recorded_topics(self.stream.topics, resolved, self.config.stream.qos_depth)
         self._recorder = TakeRecorder(
-            path, topics, metadata=provenance(self.take, start_frame=self.start_frame,
-                                              end_frame=self.end_frame,
-                                              world_frame=self.config.stream.world_frame),
-            attachments=calibration_attachments(self.take), attachment_time=self.origin_ns,
+            path, topics, metadata=as_metadata(self.stream.description()),
+            attachments=calibration_attachments(self.take),
+            attachment_time=self.stream.stamp_ns(self.start_frame),
             compression=self.config.record_compression, protect=self.take.inputs)
         self._record_queue = queue.Queue(maxsize=4096)
         self._recording = threading.Thread(target=self._record_messages, name='record',
@@ -304,7 +317,9 @@ class PlaybackNode(Node):
                     self._wake.set()
 
     def _publish(self, topic: int, data: bytes) -> None:
-        self._publishers[topic].publish(data)
+        publisher = self._topic_publishers[topic]
+        if publisher is not None:
+            publisher.publish(data)
         if self._record_queue is not None:
             now = self.get_clock().now().nanoseconds
             self._record_queue.put((topic, data, now, now))
@@ -316,17 +331,14 @@ class PlaybackNode(Node):
         self._prefetch.start()
         self._player.start()
 
-    def _stamp_ns(self, item: PlayItem) -> int:
-        return frame_stamp_ns(self.origin_ns, item.count, 0, self.take.fps)
-
     def _prefetch_frames(self) -> None:
         """Decode and serialise frames ahead of their deadlines, in play order."""
         clock = self.stream.clock_topic
         try:
             for item in self.scheduler.play_order():
-                stamp = self._stamp_ns(item)
-                messages = self.stream.frame_messages(item.index, stamp)
+                messages = self.stream.frame_messages(item.index, item.loop_pass)
                 if clock is not None:
+                    stamp = self.stream.stamp_ns(item.index, item.loop_pass)
                     messages.insert(0, (clock, self.stream.clock_message(stamp)))
                 while True:
                     if self._stop.is_set():
@@ -366,9 +378,12 @@ class PlaybackNode(Node):
                 return False
             due = self.scheduler.due()
             stepping = self._step_pending
+            paused = self.scheduler.paused
         if not stepping:
-            remaining = 0.1 if due is None else due - time.monotonic()
+            remaining = PAUSED_CLOCK_PERIOD_S if due is None else due - time.monotonic()
             if remaining > 0:
+                if paused:
+                    self._publish_paused_clock()
                 self._wake.wait(remaining)
                 self._wake.clear()
                 return True
@@ -390,6 +405,18 @@ class PlaybackNode(Node):
                 self._stepped.notify_all()
         return True
 
+    def _publish_paused_clock(self) -> None:
+        """While paused, /clock keeps coming with the frozen dataset time (10 Hz)."""
+        clock = self.stream.clock_topic
+        now = time.monotonic()
+        if clock is None or now - self._last_clock < PAUSED_CLOCK_PERIOD_S:
+            return
+        self._last_clock = now
+        with self._lock:
+            seconds = self.scheduler.data_time(now)
+        stamp = self.stream.stamp_ns(self.start_frame) + round(seconds * 1e9)
+        self._publish(clock, self.stream.clock_message(stamp))
+
     def _wait_for_prefetch(self) -> None:
         # Start the clock with the first frames decoded, so the start is not a burst.
         while (not self._stop.is_set() and self._prefetch.is_alive() and
@@ -410,7 +437,8 @@ class PlaybackNode(Node):
     def matched_subscriptions(self) -> int:
         """Subscriptions matched by the publishers of the per-frame topics, summed."""
         return sum(publisher.get_subscription_count() for publisher, topic in
-                   zip(self._publishers, self.stream.topics) if topic.role == FRAME)
+                   zip(self._topic_publishers, self.stream.topics)
+                   if publisher is not None and topic.role == FRAME)
 
     def _wait_for_subscribers(self) -> None:
         wanted = self.config.wait_for_subscribers
@@ -431,7 +459,8 @@ class PlaybackNode(Node):
         """Bounded wait until reliable subscribers acknowledged everything (interruptible)."""
         began = time.monotonic()
         deadline = began + ACK_TIMEOUT_S
-        pending = [p for p, t in zip(self._publishers, self.stream.topics) if t.role != CLOCK]
+        pending = [p for p, t in zip(self._topic_publishers, self.stream.topics)
+                   if p is not None and t.role != CLOCK]
         while pending and not self._stop.is_set():
             pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.05))]
             if pending and time.monotonic() > deadline:

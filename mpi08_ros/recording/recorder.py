@@ -8,7 +8,6 @@ when finished; on failure the temporary file is removed.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -41,31 +40,6 @@ class RecordingSummary:
     bytes: int
     start_ns: int
     end_ns: int
-
-
-def provenance(take: Take, *, start_frame: int, end_frame: int, world_frame: str) -> dict:
-    """The ``mpi08`` metadata record: where the data came from and how it was read."""
-    files = [{'role': f.role, 'name': f.path.name, 'size': f.size, 'sha256': f.sha256}
-             for f in take.source_files()]
-    return {
-        'take': take.take_id, 'actor': take.files.actor, 'sequence': take.files.sequence,
-        'take_number': take.files.take, 'fps': repr(take.fps),
-        'frames': str(end_frame - start_frame + 1), 'take_frames': str(take.num_frames),
-        'start_frame': str(start_frame), 'end_frame': str(end_frame),
-        'views': json.dumps(list(take.views)),
-        'sensors': json.dumps([{'name': name, 'joint_id': int(joint), 'body_part': part}
-                               for name, joint, part in zip(take.sensors.names,
-                                                            take.sensors.joint_ids,
-                                                            take.sensors.body_parts)]),
-        'orientations': take.orientation_variant,
-        'length_unit': take.length_unit.unit, 'length_unit_reason': take.length_unit.reason,
-        'up_axis': take.world.up_axis, 'world_frame': world_frame,
-        'rle': json.dumps({f'{view:02d}': [take.silhouettes[view].layout,
-                                            take.silhouettes[view].order]
-                           for view in take.views}),
-        'source_files': json.dumps(files),
-        'writer': f'mpi08_ros {__version__}',
-    }
 
 
 def calibration_attachments(take: Take) -> list[tuple[str, bytes]]:

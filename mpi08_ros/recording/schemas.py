@@ -29,10 +29,18 @@ class DefinitionNotFound(SchemaError):
     """No installed interface file for a message type."""
 
 
+#: Interface files we carry for packages a pip-only install lacks: tf2_msgs/msg/TFMessage
+#: (upstream geometry2's .msg text and the type description with its RIHS01 hash, as
+#: rosidl generates them; test_schemas.py recomputes the hash from the .msg).
+VENDORED_PREFIX = Path(__file__).resolve().parent / 'vendored'
+
+
 def share_prefixes() -> list[Path]:
-    """Where interface packages are installed: ament prefixes, then sys.prefix."""
+    """Where interface packages are installed: ament prefixes, then sys.prefix, then
+    the files vendored here (used only where a package is not installed)."""
     prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     prefixes.append(Path(sys.prefix))
+    prefixes.append(VENDORED_PREFIX)
     return prefixes
 
 
