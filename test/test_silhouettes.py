@@ -252,3 +252,27 @@ def test_dat_headers_matlab_style_and_without_keys(tmp_path):
         silhouettes = read_silhouettes(path)
         assert (silhouettes.height, silhouettes.width, silhouettes.sampling_rate) == (9, 7, 40.0)
         np.testing.assert_array_equal(masks_of(silhouettes), masks)
+
+
+def test_dat_lines_are_decoded_as_utf8_then_latin1(tmp_path):
+    # UTF-8 comments and a no-break space (U+00A0) between pairs and after a value: read
+    # as Latin-1 the space's first byte would stick to the numbers ('9Â').
+    masks = random_masks(count=2)
+    streams = writers.encode_masks(masks, 'A', 'column')
+    lines = ['# Silhouetten für Kamera 0 — Größe 9×7', 'frameHeight 9\u00a0frameWidth 7',
+             '% überprüft', 'nframes 2\u00a0', 'samplingRate: 40']
+    lines += [' '.join(str(v) for v in s) for s in streams]
+    path = tmp_path / 'MPI_xx_seq_01_40_00.dat'
+    path.write_bytes(('\n'.join(lines) + '\n').encode('utf-8'))
+    silhouettes = read_silhouettes(path)
+    assert (silhouettes.height, silhouettes.width, silhouettes.num_frames) == (9, 7, 2)
+    np.testing.assert_array_equal(masks_of(silhouettes), masks)
+
+
+@pytest.mark.parametrize('encoding', ['utf-8', 'latin-1'])
+def test_dat_header_keys_are_named_as_written(tmp_path, encoding):
+    # A line that is not UTF-8 falls back to Latin-1, line by line.
+    path = tmp_path / 'MPI_xx_seq_01_40_00.dat'
+    path.write_bytes('# ok\nHöhe 9\nframeWidth 7\n'.encode(encoding))
+    with pytest.raises(SilhouetteError, match=r"\.dat:2: unknown header key 'Höhe'"):
+        read_silhouettes(path)

@@ -76,15 +76,23 @@ def describe_os_error(exc: OSError) -> str:
     return f'cannot be read: {exc.strerror or exc}'
 
 
-def decode_text(data: bytes, path: Path, error: type[DatasetError]) -> str:
-    """Bytes to text: UTF-8, else Latin-1; binary data (NUL bytes) is refused."""
-    nul = data.find(b'\x00')
-    if nul >= 0:
-        raise error(path, f'is not a text file (binary data at byte {nul})')
+def decode_bytes(data: bytes) -> str:
+    """Bytes to text: UTF-8, else Latin-1 (which decodes any bytes).
+
+    The one decoding rule for every text file, whether read whole or line by line.
+    """
     try:
         return data.decode('utf-8')
     except UnicodeDecodeError:
         return data.decode('latin-1')
+
+
+def decode_text(data: bytes, path: Path, error: type[DatasetError]) -> str:
+    """Bytes to text (see :func:`decode_bytes`); binary data (NUL bytes) is refused."""
+    nul = data.find(b'\x00')
+    if nul >= 0:
+        raise error(path, f'is not a text file (binary data at byte {nul})')
+    return decode_bytes(data)
 
 
 def read_text(source: Source, error: type[DatasetError], limit: int = MAX_TEXT_BYTES) -> str:
@@ -102,17 +110,25 @@ def read_text(source: Source, error: type[DatasetError], limit: int = MAX_TEXT_B
 COMMENT_MARKS = ('#', '%')
 
 
-def token_lines(text: str) -> list[tuple[int, list[str]]]:
-    """The non-blank lines of ``text`` as ``(1-based line number, tokens)``.
+def line_tokens(line: str) -> list[str]:
+    """The tokens of one line: split on any run of whitespace (spaces, tabs, a
+    trailing ``\\r``); none for a blank line or a comment, a line starting with
+    ``#`` or ``%`` (MATLAB), which hand-edited copies sometimes carry."""
+    tokens = line.split()
+    if tokens and tokens[0].startswith(COMMENT_MARKS):
+        return []
+    return tokens
 
-    Lines end at ``\\n`` (a trailing ``\\r`` is whitespace); tokens are split on
-    any run of spaces or tabs; lines starting with ``#`` or ``%`` (MATLAB) are
-    comments, which hand-edited copies sometimes carry.
+
+def token_lines(text: str) -> list[tuple[int, list[str]]]:
+    """The non-blank, non-comment lines of ``text`` as ``(1-based line number, tokens)``.
+
+    Lines end at ``\\n``; see :func:`line_tokens` for the rest.
     """
     out = []
     for number, line in enumerate(text.split('\n'), 1):
-        tokens = line.split()
-        if tokens and not tokens[0].startswith(COMMENT_MARKS):
+        tokens = line_tokens(line)
+        if tokens:
             out.append((number, tokens))
     return out
 

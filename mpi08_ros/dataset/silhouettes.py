@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import matv5, rle
-from ._text import COMMENT_MARKS, parse_ints, read_source_bytes
+from ._text import decode_bytes, describe_os_error, line_tokens, parse_ints, read_source_bytes
 from .errors import DatasetWarning, SilhouetteError
 from .runstore import RunStore
 
@@ -302,7 +302,8 @@ def _cell_streams(raw: dict, path: Path, height: int, width: int):
 
 
 def _dat_lines(path: Path):
-    """(line number, tokens) of a .dat file's non-blank lines, read one at a time."""
+    """(line number, tokens) of a .dat file's non-blank, non-comment lines, read and
+    decoded (UTF-8, else Latin-1) one at a time: the file is never read whole."""
     try:
         size = path.stat().st_size
         if path.is_dir():
@@ -311,15 +312,13 @@ def _dat_lines(path: Path):
             raise SilhouetteError(path, f'is {size} bytes, over the {MAX_FILE_BYTES} byte limit')
         stream = open(path, 'rb')
     except OSError as exc:
-        from ._text import describe_os_error
-
         raise SilhouetteError(path, describe_os_error(exc)) from None
     with stream:
         for number, raw in enumerate(stream, 1):
             if b'\x00' in raw:
                 raise SilhouetteError(path, 'is not a text file (binary data)', line=number)
-            tokens = raw.decode('latin-1').split()
-            if tokens and not tokens[0].startswith(COMMENT_MARKS):
+            tokens = line_tokens(decode_bytes(raw))
+            if tokens:
                 yield number, tokens
 
 
