@@ -10,8 +10,10 @@ import errno
 import io
 import math
 import os
+import re
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import IO, Union
+from typing import IO, NamedTuple, Union
 
 import numpy as np
 
@@ -182,3 +184,108 @@ def expect_count(
     """Raise unless the line has exactly ``count`` tokens."""
     if len(tokens) != count:
         raise error(path, f'{what}: expected {count} numbers, found {len(tokens)}', line=line)
+
+
+# --- lenient "key value" headers ------------------------------------------------------
+
+#: Punctuation ignored around header keys and values: ``key: value``, ``key = value;``,
+#: ``a 1, b 2``.
+HEADER_PUNCTUATION = ':=;,'
+#: Keys spelled in more words than this are not looked for (bounds the work on junk lines).
+MAX_KEY_WORDS = 32
+_WORD_STARTS = frozenset('ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz_')
+_NOT_KEY_CHARACTER = re.compile(r'[^a-z0-9]')
+
+
+def is_word(token: str) -> bool:
+    """Whether a token starts like a key word (an ASCII letter or ``_``) rather than a value."""
+    return token[:1] in _WORD_STARTS
+
+
+def key_spelling(words: Iterable[str]) -> str:
+    """Words as one lookup spelling: lowercase letters and digits only, so ``sampling Rate``,
+    ``samplingRate`` and ``sampling_rate`` are all ``samplingrate``."""
+    return _spelling(''.join(words))
+
+
+def _spelling(text: str) -> str:
+    lowered = text.lower()
+    if lowered.isascii() and lowered.isalnum():
+        return lowered
+    return _NOT_KEY_CHARACTER.sub('', lowered)
+
+
+class HeaderPair(NamedTuple):
+    """One ``key value`` pair of a header line, as :func:`header_pairs` found it.
+
+    Attributes:
+        key: the canonical name of the known key the words end with, or None.
+        written: the words before the value as written, joined by spaces: the key,
+            after any words that name no key.
+        value: the value token, punctuation stripped; None if the key has none.
+        exact: the words are exactly the key, with no unknown words before it.
+    """
+
+    key: str | None
+    written: str
+    value: str | None
+    exact: bool
+
+
+def header_pairs(tokens: Iterable[str], keys: Mapping[str, str]) -> Iterator[HeaderPair]:
+    """The lenient ``key value`` pairs of one header line, in order; never raises.
+
+    ``keys`` maps lookup spellings (:func:`key_spelling`) to canonical names. Accepted:
+    ``key value``, ``key: value``, ``key = value;``, several pairs on a line, keys of
+    several words (``sampling Rate``); ``: = ; ,`` around tokens are ignored. Words
+    gather until the last of them spell a key (the longest spelling wins). The next
+    token is its value, whatever it is (``Numframes: x`` is a bad value, not a bad
+    key), unless it is a word the key absorbs (``_``) or a key by itself: then the
+    first key has no value. Callers judge the pairs, and may stop at the first.
+    """
+    endings = {spelling[cut:] for spelling in keys for cut in range(len(spelling))}
+    longest = max(map(len, keys), default=0)
+    words: list[str] = []
+    spellings: list[str] = []  # key_spelling of each word
+    key, start, spelled = None, 0, ''  # the complete key, its first word, its spelling
+    for token in tokens:
+        bare = token.strip(HEADER_PUNCTUATION)
+        if not bare:
+            continue
+        spelling = _spelling(bare) if is_word(bare) else None  # None: a value
+        if key is not None:
+            if spelling is not None and spelled + spelling in keys:  # 'frame _ height'
+                words.append(bare)
+                spellings.append(spelling)
+                continue
+            new_key = spelling in keys
+            yield HeaderPair(key, ' '.join(words), None if new_key else bare, start == 0)
+            words, spellings, key = [], [], None
+            if not new_key:
+                continue
+        if spelling is None:
+            yield HeaderPair(None, ' '.join(words), bare, False)
+            words, spellings = [], []
+        else:
+            words.append(bare)
+            spellings.append(spelling)
+            key, start, spelled = _key_at_end(spellings, keys, endings, longest)
+    if words:
+        yield HeaderPair(key, ' '.join(words), None, key is not None and start == 0)
+
+
+def _key_at_end(spellings: list[str], keys: Mapping[str, str], endings: set[str],
+                longest: int) -> tuple[str | None, int, str]:
+    """The known key the last words spell (longest spelling first), its first word and
+    its spelling; (None, 0, '') if they spell none."""
+    found: tuple[str | None, int, str] = (None, 0, '')
+    if spellings[-1] and spellings[-1] not in endings:
+        return found  # no key ends with this word: the quick answer on junk lines
+    spelled = ''
+    for start in range(len(spellings) - 1, max(len(spellings) - MAX_KEY_WORDS, 0) - 1, -1):
+        spelled = spellings[start] + spelled
+        if len(spelled) > longest:
+            break
+        if spelled in keys:
+            found = (keys[spelled], start, spelled)
+    return found

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._text import Source, parse_floats, read_text, source_path, token_lines
+from ._text import Source, header_pairs, parse_floats, read_text, source_path, token_lines
 from .errors import DatasetWarning, SensorFormatError
 
 #: Orientation variants by file-name prefix, longest first so it wins.
@@ -115,19 +115,15 @@ class SensorStream:
         return int(self.quaternions.shape[1])
 
 
+#: The header's keys, by lookup spelling (see _text.header_pairs).
+_COUNT_KEYS = {'numframes': 'numframes', 'numsensors': 'numsensors'}
+
+
 def _parse_counts(tokens: list[str], path: Path, line: int) -> tuple[int, int]:
-    # Lenient about 'Numframes: 406 NumSensors 5', 'Numframes 406 NumSensors: 5', ...
-    values: dict[str, str] = {}
-    key = None
-    for token in tokens:
-        bare = token.rstrip(':=').lower()
-        if bare in ('numframes', 'numsensors'):
-            key = bare
-        elif token in (':', '='):
-            continue
-        elif key is not None:
-            values[key] = token
-            key = None
+    # Lenient about 'Numframes: 406 NumSensors 5', 'Numframes 406 NumSensors: 5', ...;
+    # words that are not keys are ignored.
+    values = {pair.key: pair.value for pair in header_pairs(tokens, _COUNT_KEYS)
+              if pair.key is not None and pair.value is not None}
     what = 'header "Numframes: N NumSensors S"'
     if set(values) != {'numframes', 'numsensors'}:
         raise SensorFormatError(path, f'{what} expected, found {" ".join(tokens)!r}', line=line)

@@ -19,7 +19,15 @@ from pathlib import Path
 import numpy as np
 
 from . import matv5, rle
-from ._text import decode_bytes, describe_os_error, line_tokens, parse_ints, read_source_bytes
+from ._text import (
+    decode_bytes,
+    describe_os_error,
+    header_pairs,
+    is_word,
+    line_tokens,
+    parse_ints,
+    read_source_bytes,
+)
 from .errors import DatasetWarning, SilhouetteError
 from .runstore import RunStore
 
@@ -325,40 +333,39 @@ def _dat_lines(path: Path):
 def _parse_dat_header(lines, path: Path) -> tuple[dict, tuple[int, list[str]] | None]:
     """Header key/value lines up to the first line of runs (which is returned).
 
-    Lenient: ``key value``, ``key: value``, ``key = value;``, several pairs on a
-    line, keys of several words (``sampling Rate``). A file without keys whose
-    first line holds four numbers takes them as frameHeight frameWidth nframes
-    samplingRate, in the order of the format description.
+    Lenient (see ``_text.header_pairs``): ``key value``, ``key: value``,
+    ``key = value;``, several pairs on a line, keys of several words (``sampling
+    Rate``). A file without keys whose first line holds four numbers takes them as
+    frameHeight frameWidth nframes samplingRate, in the order of the format
+    description.
     """
     header: dict = {}
     for number, tokens in lines:
-        if not re.match(r'[A-Za-z_]', tokens[0]):
+        if not is_word(tokens[0]):
             if not header and len(tokens) == 4:
                 return _keyless_header(tokens, path, number)
             return header, (number, tokens)
-        key_parts: list[str] = []
-        for token in tokens:
-            bare = token.strip(':=;,')
-            if not bare:
-                continue
-            if re.match(r'[A-Za-z_]', bare):
-                key_parts.append(bare)
-                continue
-            key = re.sub(r'[^a-z0-9]', '', ''.join(key_parts).lower())
-            if key not in _DAT_KEYS:
-                raise SilhouetteError(path, f'unknown header key {" ".join(key_parts)!r} '
-                                      f'(expected frameHeight, frameWidth, nframes, '
-                                      f'samplingRate)', line=number)
-            try:
-                header[_DAT_KEYS[key]] = float(bare)
-            except ValueError:
-                raise SilhouetteError(path, f'header value {bare!r} is not a number',
-                                      line=number) from None
-            key_parts = []
-        if key_parts:
-            raise SilhouetteError(path, f'header key {" ".join(key_parts)!r} has no value',
-                                  line=number)
+        header.update(_dat_header_line(tokens, path, number))
     return header, None
+
+
+def _dat_header_line(tokens: list[str], path: Path, number: int) -> dict[str, float]:
+    """One header line's values by field name; every word must be part of a known key."""
+    values: dict[str, float] = {}
+    for pair in header_pairs(tokens, _DAT_KEYS):
+        if pair.value is None:
+            raise SilhouetteError(path, f'header key {pair.written!r} has no value', line=number)
+        if not pair.exact or pair.key is None:
+            raise SilhouetteError(path, f'unknown header key {pair.written!r} (expected '
+                                  f'frameHeight, frameWidth, nframes, samplingRate)', line=number)
+        try:
+            if is_word(pair.value):
+                raise ValueError(pair.value)  # 'inf' and 'nan' are words here, as before
+            values[pair.key] = float(pair.value)
+        except ValueError:
+            raise SilhouetteError(path, f'header value {pair.value!r} is not a number',
+                                  line=number) from None
+    return values
 
 
 def _keyless_header(tokens: list[str], path: Path, number: int):
