@@ -99,7 +99,8 @@ def _walk(root: Path) -> list[Path]:
         raise DiscoveryError(root, 'is not a directory (pass the take or database directory)')
     files: list[Path] = []
     visited = {(top.st_dev, top.st_ino)}
-    stack = [(root, ((top.st_dev, top.st_ino),), 0)]
+    stack: list[tuple[Path, tuple[tuple[int, int], ...], int]] = [
+        (root, ((top.st_dev, top.st_ino),), 0)]
     entries = 0
     while stack:
         directory, ancestors, depth = stack.pop()
@@ -249,18 +250,46 @@ def select_take(
         DiscoveryError: no take, several takes without a selector, an unknown
             selector, ambiguous or missing files, or no usable view.
     """
-    root = inventory.root
-    warnings: list[DatasetWarning] = []
-    silhouettes = list(inventory.silhouettes)
-    if silhouette_files:
-        silhouettes = []
-        for given in silhouette_files:
-            path = Path(given)
-            parsed = parse_silhouette_name(path.name)
-            if parsed is None:
-                raise DiscoveryError(path, 'silhouette file names must follow '
-                                     'MPI_<actor>_<seq>_<take>_<fps>_<view>.mat|.dat')
-            silhouettes.append((path, parsed))
+    silhouettes = _silhouette_list(inventory, silhouette_files)
+    key, keys = _choose_take(silhouettes, take, inventory.root)
+    chosen_silhouettes = _choose_silhouettes(silhouettes, key, inventory.root)
+    mesh = _choose_mesh(inventory, key, keys, mesh_file)
+    sensors = _choose_sensors(inventory, key, keys, orientations, sensor_file)
+    projections = _choose_projections(inventory, key, keys, projection_dir)
+    usable, skipped, warnings = _usable_views(chosen_silhouettes, projections, key,
+                                              inventory.root)
+    return TakeFiles(
+        root=inventory.root, take_id=key.take_id, actor=key.actor, sequence=key.sequence,
+        take=key.take, mesh=mesh, sensors=sensors,
+        projections={view: projections[view] for view in usable},
+        silhouettes={view: chosen_silhouettes[view] for view in usable},
+        skipped_views=skipped, warnings=tuple(warnings),
+    )
+
+
+# --- the steps of select_take, in order -------------------------------------------------
+
+def _silhouette_list(
+    inventory: Inventory,
+    silhouette_files: list[Path | str] | tuple[Path | str, ...] | None,
+) -> list[tuple[Path, SilhouetteName]]:
+    """The silhouette files to choose from: the override's, else the inventory's."""
+    if not silhouette_files:
+        return list(inventory.silhouettes)
+    silhouettes = []
+    for given in silhouette_files:
+        path = Path(given)
+        parsed = parse_silhouette_name(path.name)
+        if parsed is None:
+            raise DiscoveryError(path, 'silhouette file names must follow '
+                                 'MPI_<actor>_<seq>_<take>_<fps>_<view>.mat|.dat')
+        silhouettes.append((path, parsed))
+    return silhouettes
+
+
+def _choose_take(silhouettes: list[tuple[Path, SilhouetteName]], take: str | None,
+                 root: Path) -> tuple[_TakeKey, list[_TakeKey]]:
+    """The selected take, and every take the silhouette files name (sorted)."""
     keys = sorted({_TakeKey(n.take_id, n.actor, n.sequence, n.take) for _, n in silhouettes},
                   key=lambda k: k.take_id)
     if not keys:
@@ -271,19 +300,22 @@ def select_take(
             listed = ', '.join(k.take_id for k in keys)
             raise DiscoveryError(root, f'holds {len(keys)} takes: {listed}; choose one with '
                                  f'take:=<actor>_<seq>_<take> (--take)')
-        key = keys[0]
-    else:
-        matches = [k for k in keys if k.take_id.lower() == take.lower()]
-        if not matches:
-            listed = ', '.join(k.take_id for k in keys)
-            raise DiscoveryError(root, f'no take {take!r} here; takes found: {listed}')
-        key = matches[0]
+        return keys[0], keys
+    matches = [k for k in keys if k.take_id.lower() == take.lower()]
+    if not matches:
+        listed = ', '.join(k.take_id for k in keys)
+        raise DiscoveryError(root, f'no take {take!r} here; takes found: {listed}')
+    return matches[0], keys
 
+
+def _choose_silhouettes(silhouettes: list[tuple[Path, SilhouetteName]], key: _TakeKey,
+                        root: Path) -> dict[int, Path]:
+    """One silhouette file per view of the take, ``.mat`` preferred over ``.dat``."""
     by_view: dict[int, list[Path]] = {}
     for path, parsed in silhouettes:
         if parsed.take_id.lower() == key.take_id.lower():
             by_view.setdefault(parsed.view, []).append(path)
-    chosen_silhouettes: dict[int, Path] = {}
+    chosen: dict[int, Path] = {}
     for view, paths in sorted(by_view.items()):
         mats = [p for p in paths if p.suffix.lower() == '.mat']
         pool = mats or paths
@@ -291,16 +323,25 @@ def select_take(
             listed = ', '.join(str(p) for p in pool)
             raise DiscoveryError(root, f'several silhouette files for view {view} of take '
                                  f'{key.take_id}: {listed}; choose with silhouette_files')
-        chosen_silhouettes[view] = pool[0]
+        chosen[view] = pool[0]
+    return chosen
 
+
+def _choose_mesh(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey],
+                 mesh_file: Path | str | None) -> Path:
+    """The take's MeshModel.dat: the override, else the one file that fits."""
     if mesh_file is not None:
-        mesh = Path(mesh_file)
-    else:
-        found = _pick('MeshModel.dat', inventory.meshes, key, keys, inventory, 'mesh_file')
-        if found is None:
-            raise DiscoveryError(root, f'no MeshModel.dat found for take {key.take_id}')
-        mesh = found
+        return Path(mesh_file)
+    found = _pick('MeshModel.dat', inventory.meshes, key, keys, inventory, 'mesh_file')
+    if found is None:
+        raise DiscoveryError(inventory.root, f'no MeshModel.dat found for take {key.take_id}')
+    return found
 
+
+def _choose_sensors(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey],
+                    orientations: str, sensor_file: Path | str | None) -> dict[str, Path]:
+    """The SensorOris file of each variant found; the ``orientations`` one must exist
+    (the override stands for it)."""
     sensors: dict[str, Path] = {}
     if sensor_file is not None:
         sensors[orientations] = Path(sensor_file)
@@ -318,10 +359,15 @@ def select_take(
             sensors[variant] = found
     if orientations not in sensors:
         have = ', '.join(sorted(sensors)) or 'none'
-        raise DiscoveryError(root, f'no {_variant_prefix(orientations)}*.dat file found for '
-                             f'take {key.take_id} (orientations:={orientations}; variants '
-                             f'found: {have})')
+        raise DiscoveryError(inventory.root, f'no {_variant_prefix(orientations)}*.dat file '
+                             f'found for take {key.take_id} (orientations:={orientations}; '
+                             f'variants found: {have})')
+    return sensors
 
+
+def _choose_projections(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey],
+                        projection_dir: Path | str | None) -> dict[int, Path]:
+    """proj??.dat per view: every one in the override directory, else the files that fit."""
     projections: dict[int, Path] = {}
     if projection_dir is not None:
         directory = Path(projection_dir)
@@ -331,34 +377,36 @@ def select_take(
             view = view_of(path.name)
             if view is not None:
                 projections[view] = path
-    else:
-        for view, paths in inventory.projections.items():
-            found = _pick(f'proj{view:02d}.dat', paths, key, keys, inventory, 'projection_dir')
-            if found is not None:
-                projections[view] = found
+        return projections
+    for view, paths in inventory.projections.items():
+        found = _pick(f'proj{view:02d}.dat', paths, key, keys, inventory, 'projection_dir')
+        if found is not None:
+            projections[view] = found
+    return projections
 
+
+def _usable_views(
+    silhouettes: dict[int, Path], projections: dict[int, Path], key: _TakeKey, root: Path,
+) -> tuple[list[int], dict[int, str], list[DatasetWarning]]:
+    """The views with both silhouettes and a projection file; the others are skipped
+    with a warning. No usable view is an error."""
     skipped: dict[int, str] = {}
-    for view in sorted(set(chosen_silhouettes) - set(projections)):
+    warnings: list[DatasetWarning] = []
+    for view in sorted(set(silhouettes) - set(projections)):
         skipped[view] = 'has silhouettes but no projection file (uncalibrated)'
-        warnings.append(DatasetWarning(chosen_silhouettes[view], f'view {view} has silhouettes '
+        warnings.append(DatasetWarning(silhouettes[view], f'view {view} has silhouettes '
                                        f'but no proj{view:02d}.dat: skipped (uncalibrated view)'))
-    for view in sorted(set(projections) - set(chosen_silhouettes)):
+    for view in sorted(set(projections) - set(silhouettes)):
         skipped[view] = 'has a projection file but no silhouettes'
         warnings.append(DatasetWarning(projections[view], f'view {view} has a projection file '
                                        f'but no silhouettes for take {key.take_id}: skipped'))
-    usable = sorted(set(chosen_silhouettes) & set(projections))
+    usable = sorted(set(silhouettes) & set(projections))
     if not usable:
         raise DiscoveryError(root, f'take {key.take_id} has no view with both silhouettes and a '
                              f'projection file (silhouette views: '
-                             f'{sorted(chosen_silhouettes) or "none"}, projection views: '
+                             f'{sorted(silhouettes) or "none"}, projection views: '
                              f'{sorted(projections) or "none"})')
-    return TakeFiles(
-        root=root, take_id=key.take_id, actor=key.actor, sequence=key.sequence, take=key.take,
-        mesh=mesh, sensors=sensors,
-        projections={view: projections[view] for view in usable},
-        silhouettes={view: chosen_silhouettes[view] for view in usable},
-        skipped_views=skipped, warnings=tuple(warnings),
-    )
+    return usable, skipped, warnings
 
 
 def _variant_prefix(variant: str) -> str:
