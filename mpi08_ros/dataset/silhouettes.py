@@ -20,7 +20,15 @@ import numpy as np
 
 from ..options import RLE_LAYOUT, RLE_ORDER
 from . import matv5, rle
-from ._text import COMMENT_MARKS, parse_ints, read_source_bytes
+from ._text import (
+    decode_bytes,
+    describe_os_error,
+    header_pairs,
+    is_word,
+    line_tokens,
+    parse_ints,
+    read_source_bytes,
+)
 from .errors import DatasetWarning, SilhouetteError
 from .runstore import RunStore
 
@@ -303,7 +311,8 @@ def _cell_streams(raw: dict, path: Path, height: int, width: int):
 
 
 def _dat_lines(path: Path):
-    """(line number, tokens) of a .dat file's non-blank lines, read one at a time."""
+    """(line number, tokens) of a .dat file's non-blank, non-comment lines, read and
+    decoded (UTF-8, else Latin-1) one at a time: the file is never read whole."""
     try:
         size = path.stat().st_size
         if path.is_dir():
@@ -312,55 +321,52 @@ def _dat_lines(path: Path):
             raise SilhouetteError(path, f'is {size} bytes, over the {MAX_FILE_BYTES} byte limit')
         stream = open(path, 'rb')
     except OSError as exc:
-        from ._text import describe_os_error
-
         raise SilhouetteError(path, describe_os_error(exc)) from None
     with stream:
         for number, raw in enumerate(stream, 1):
             if b'\x00' in raw:
                 raise SilhouetteError(path, 'is not a text file (binary data)', line=number)
-            tokens = raw.decode('latin-1').split()
-            if tokens and not tokens[0].startswith(COMMENT_MARKS):
+            tokens = line_tokens(decode_bytes(raw))
+            if tokens:
                 yield number, tokens
 
 
 def _parse_dat_header(lines, path: Path) -> tuple[dict, tuple[int, list[str]] | None]:
     """Header key/value lines up to the first line of runs (which is returned).
 
-    Lenient: ``key value``, ``key: value``, ``key = value;``, several pairs on a
-    line, keys of several words (``sampling Rate``). A file without keys whose
-    first line holds four numbers takes them as frameHeight frameWidth nframes
-    samplingRate, in the order of the format description.
+    Lenient (see ``_text.header_pairs``): ``key value``, ``key: value``,
+    ``key = value;``, several pairs on a line, keys of several words (``sampling
+    Rate``). A file without keys whose first line holds four numbers takes them as
+    frameHeight frameWidth nframes samplingRate, in the order of the format
+    description.
     """
     header: dict = {}
     for number, tokens in lines:
-        if not re.match(r'[A-Za-z_]', tokens[0]):
+        if not is_word(tokens[0]):
             if not header and len(tokens) == 4:
                 return _keyless_header(tokens, path, number)
             return header, (number, tokens)
-        key_parts: list[str] = []
-        for token in tokens:
-            bare = token.strip(':=;,')
-            if not bare:
-                continue
-            if re.match(r'[A-Za-z_]', bare):
-                key_parts.append(bare)
-                continue
-            key = re.sub(r'[^a-z0-9]', '', ''.join(key_parts).lower())
-            if key not in _DAT_KEYS:
-                raise SilhouetteError(path, f'unknown header key {" ".join(key_parts)!r} '
-                                      f'(expected frameHeight, frameWidth, nframes, '
-                                      f'samplingRate)', line=number)
-            try:
-                header[_DAT_KEYS[key]] = float(bare)
-            except ValueError:
-                raise SilhouetteError(path, f'header value {bare!r} is not a number',
-                                      line=number) from None
-            key_parts = []
-        if key_parts:
-            raise SilhouetteError(path, f'header key {" ".join(key_parts)!r} has no value',
-                                  line=number)
+        header.update(_dat_header_line(tokens, path, number))
     return header, None
+
+
+def _dat_header_line(tokens: list[str], path: Path, number: int) -> dict[str, float]:
+    """One header line's values by field name; every word must be part of a known key."""
+    values: dict[str, float] = {}
+    for pair in header_pairs(tokens, _DAT_KEYS):
+        if pair.value is None:
+            raise SilhouetteError(path, f'header key {pair.written!r} has no value', line=number)
+        if not pair.exact or pair.key is None:
+            raise SilhouetteError(path, f'unknown header key {pair.written!r} (expected '
+                                  f'frameHeight, frameWidth, nframes, samplingRate)', line=number)
+        try:
+            if is_word(pair.value):
+                raise ValueError(pair.value)  # 'inf' and 'nan' are words here, as before
+            values[pair.key] = float(pair.value)
+        except ValueError:
+            raise SilhouetteError(path, f'header value {pair.value!r} is not a number',
+                                  line=number) from None
+    return values
 
 
 def _keyless_header(tokens: list[str], path: Path, number: int):
