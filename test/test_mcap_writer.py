@@ -518,12 +518,7 @@ def test_many_chunks_oversized_and_in_place_messages(tmp_path, compression, back
     check_with_rosbags(path, expected)
 
 
-@pytest.mark.parametrize('background', [
-    pytest.param(True, marks=pytest.mark.xfail(reason='BUG: an oversized message drops the '
-                                               'buffer it displaces (not always seen here)')),
-    pytest.param(False, marks=pytest.mark.xfail(strict=True, reason='BUG: an oversized '
-                                                'message drops the buffer it displaces'))],
-    ids=['background', 'caller-thread'])
+@pytest.mark.parametrize('background', [True, False], ids=['background', 'caller-thread'])
 def test_chunk_buffers_are_recycled(tmp_path, background):
     """At most one buffer being filled, one being handed over, one being written and the
     queue's 4 (background); one being filled and one being written (caller's thread); an

@@ -290,6 +290,8 @@ class McapWriter:
             chunk = self._chunk
         if chunk.count == 0:
             if needed > len(chunk.data):
+                # An oversized message gets its own buffer; keep the one it displaces.
+                self._free_buffers.put(chunk.data)
                 chunk = self._chunk = self._new_chunk(needed)
             chunk.start = chunk.end = log_time
         else:
