@@ -342,7 +342,7 @@ def register(writer, topics) -> list[int]:
     """Schemas and channels as TakeRecorder registers them; channel id per topic index."""
     from mpi08_ros.mapping import names
     from mpi08_ros.recording import schemas
-    from mpi08_ros.recording.recorder import qos_for
+    from mpi08_ros.mapping.topics import qos_for
     from mpi08_ros.recording.rosbag2_metadata import qos_profiles_yaml
 
     writer.start('ros2', 'writer ablation')
@@ -369,8 +369,8 @@ class Workload:
         self.take, self.frames = take, frames
         self.origin = DEFAULT_ORIGIN_NS
         self.stream = TakeStream(take)
-        self.static = self.stream.static_messages(self.origin)
-        self.window = [self.stream.frame_messages(i, self.stamp(i)) for i in range(window)]
+        self.static = self.stream.static_messages()
+        self.window = [self.stream.frame_messages(i) for i in range(window)]
         self.frame_bytes = [sum(len(d) for _, d in frame) for frame in self.window]
 
     def stamp(self, k: int) -> int:
@@ -399,7 +399,7 @@ class Workload:
         for k in range(frames):
             stamp = self.stamp(k)
             self.stream.write_frame(
-                k % self.take.num_frames, stamp,
+                k % self.take.num_frames, 0,
                 lambda topic, data, s=stamp: writer.add_message(channels[topic], s, s, data),
                 lambda topic, length, s=stamp: writer.reserve(channels[topic], s, s, length))
         writer.finish()
@@ -501,7 +501,7 @@ def chunk_costs(workload: Workload, reps: int) -> list[str]:
     from mpi08_ros.recording.mcap_writer import crc32, zstd_parameters
 
     step = max(1, workload.take.num_frames // 16)
-    chunks = [b''.join(d for _, d in workload.stream.frame_messages(index, workload.origin))
+    chunks = [b''.join(d for _, d in workload.stream.frame_messages(index))
               [:CHUNK_SIZE] for index in range(0, workload.take.num_frames, step)][:16]
     ours = zstandard.ZstdCompressor(compression_params=zstd_parameters(1))
     level1 = zstandard.ZstdCompressor(level=1)

@@ -45,7 +45,8 @@ from mcap.stream_reader import StreamReader
 
 from mpi08_ros.recording import mcap_writer, schemas
 from mpi08_ros.recording.mcap_writer import MAGIC, McapWriter
-from mpi08_ros.recording.recorder import RecordedTopic, TakeRecorder, qos_for
+from mpi08_ros.mapping.topics import qos_for
+from mpi08_ros.recording.recorder import RecordedTopic, TakeRecorder
 from mpi08_ros.recording.rosbag2_metadata import qos_profiles_yaml
 
 CHUNK = 64 << 10
