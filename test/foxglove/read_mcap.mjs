@@ -1,7 +1,7 @@
 #!/usr/bin/env node
 // Read an MCAP file the way Foxglove does and print one JSON object on stdout.
 //
-//   node test/foxglove/read_mcap.mjs FILE.mcap
+//   node test/foxglove/read_mcap.mjs [--no-per-topic] FILE.mcap
 //
 // The readers are Foxglove's own: @mcap/core's McapIndexedReader (footer,
 // summary, chunk indexes, message indexes -- what Foxglove opens a local file
@@ -108,7 +108,7 @@ function summarise(value) {
     const out = { type: value.constructor.name, length: values.length, head: values.slice(0, HEAD) };
     if (value instanceof Uint8Array) {
       let sum = 0;
-      for (const byte of value) sum += byte;
+      for (let i = 0; i < value.length; i++) sum += value[i];
       out.sum = sum;
       out.sha256 = createHash("sha256").update(value).digest("hex");
     }
@@ -122,6 +122,15 @@ function summarise(value) {
     return Object.fromEntries(Object.entries(value).map(([key, item]) => [key, summarise(item)]));
   }
   return scalar(value);
+}
+
+/** Seconds per phase, for the report. */
+const timings = {};
+let phaseStart = performance.now();
+function phase(name) {
+  const now = performance.now();
+  timings[name] = Number(((now - phaseStart) / 1000).toFixed(3));
+  phaseStart = now;
 }
 
 const errorText = (error) => (error instanceof Error ? `${error.name}: ${error.message}` : String(error));
@@ -207,7 +216,7 @@ function decodeInto(topic, decoder, message) {
     topic.trailing_not_padding += 1;
   }
   if (topic.first === null) topic.first = { log_time: logTime, message: summarise(decoded) };
-  topic.last = { log_time: logTime, message: summarise(decoded) };
+  topic.last = { log_time: logTime, message: decoded }; // summarised once, at the end
   try {
     const again = decoder.writer.writeMessage(decoded);
     const recorded = message.data.subarray(0, size - trailing);
@@ -226,7 +235,7 @@ function decodeInto(topic, decoder, message) {
 
 // --- the two passes -----------------------------------------------------------
 
-async function indexedPass(readable, decompressHandlers, out) {
+async function indexedPass(readable, decompressHandlers, out, perTopic) {
   const reader = await McapIndexedReader.Initialize({ readable, decompressHandlers });
   out.header = { profile: reader.header.profile, library: reader.header.library };
   out.data_section_crc = reader.dataSectionCrc ?? null;
@@ -302,6 +311,8 @@ async function indexedPass(readable, decompressHandlers, out) {
     out.attachments.push({ name: record.name, media_type: record.mediaType, bytes: record.data.byteLength, log_time: record.logTime.toString() });
   }
 
+  phase("indexed_summary");
+
   // Forward through every message, in log-time order, via the chunk and message indexes.
   const topics = {};
   for (const channel of reader.channelsById.values()) topics[channel.topic] = newTopic();
@@ -321,7 +332,11 @@ async function indexedPass(readable, decompressHandlers, out) {
   } catch (error) {
     out.indexed_error = errorText(error);
   }
+  for (const topic of Object.values(topics)) {
+    if (topic.last !== null) topic.last.message = summarise(topic.last.message);
+  }
   out.indexed = { total, out_of_order: outOfOrder, topics };
+  phase("indexed_forward_decode");
 
   // Backwards, as Foxglove reads for backfill (the last message of each topic before a time).
   const reverse = {};
@@ -336,10 +351,12 @@ async function indexedPass(readable, decompressHandlers, out) {
     out.reverse_error = errorText(error);
   }
   out.reverse = { total: reverseTotal, topics: reverse };
+  phase("indexed_reverse");
 
-  // Per topic, through the message indexes of that channel only (as a panel subscribes).
-  out.per_topic_reads = {};
-  for (const channel of reader.channelsById.values()) {
+  // Per topic, through the message indexes of that channel only (as a panel
+  // subscribes). One pass over the file per topic: --no-per-topic skips it.
+  out.per_topic_reads = perTopic ? {} : null;
+  for (const channel of perTopic ? reader.channelsById.values() : []) {
     let count = 0;
     try {
       for await (const message of reader.readMessages({ topics: [channel.topic] })) {
@@ -350,6 +367,7 @@ async function indexedPass(readable, decompressHandlers, out) {
       out.per_topic_reads[channel.topic] = errorText(error);
     }
   }
+  phase("indexed_per_topic");
 }
 
 async function streamingPass(handle, decompressHandlers) {
@@ -386,15 +404,25 @@ async function streamingPass(handle, decompressHandlers) {
 }
 
 async function main() {
-  const [file] = process.argv.slice(2);
-  if (file === undefined || process.argv.length > 3) {
-    process.stderr.write("usage: node read_mcap.mjs FILE.mcap\n");
+  const args = process.argv.slice(2);
+  const perTopic = !args.includes("--no-per-topic");
+  const files = args.filter((arg) => arg !== "--no-per-topic");
+  if (files.length !== 1 || files[0].startsWith("-")) {
+    process.stderr.write("usage: node read_mcap.mjs [--no-per-topic] FILE.mcap\n");
     process.exit(2);
   }
+  const [file] = files;
   const started = performance.now();
-  const handle = await open(file, "r");
+  let handle;
+  try {
+    handle = await open(file, "r");
+  } catch (error) {
+    process.stderr.write(`error: ${error.message}\n`);
+    process.exit(1);
+  }
   const { size } = await handle.stat();
   const decompressHandlers = await loadDecompressHandlers();
+  phase("load");
   const out = {
     file,
     bytes: size,
@@ -406,14 +434,16 @@ async function main() {
   };
   let status = 0;
   try {
-    await indexedPass(new FileReadable(handle, BigInt(size)), decompressHandlers, out);
+    await indexedPass(new FileReadable(handle, BigInt(size)), decompressHandlers, out, perTopic);
   } catch (error) {
     out.fatal = errorText(error);
     status = 1;
   }
   out.streaming = await streamingPass(handle, decompressHandlers);
+  phase("streaming");
   await handle.close();
   out.seconds = Number(((performance.now() - started) / 1000).toFixed(3));
+  out.timings = timings;
   process.stdout.write(`${JSON.stringify(out, null, 1)}\n`);
   process.exitCode = status;
 }
