@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from mcap_ros2.decoder import DecoderFactory
 
 from mpi08_ros import open_take
 from mpi08_ros.mapping import names
@@ -192,6 +193,47 @@ def test_decoded_values_equal_the_dataset(recording, take):
     for msg in decoded(report, '/mpi08/mesh'):
         assert msg['type'] == 11  # TRIANGLE_LIST
         assert msg['points']['length'] == 3 * take.mesh.num_faces
+
+
+def summarised(value):
+    """A message decoded by mcap_ros2, summarised as read_mcap.mjs summarises
+    Foxglove's (arrays longer than 16: length, first 8 values; bytes: sum, sha256)."""
+    if isinstance(value, (bytes, bytearray)):
+        if len(value) <= 16:
+            return list(value)
+        return {'length': len(value), 'head': list(value[:8]), 'sum': sum(value),
+                'sha256': hashlib.sha256(value).hexdigest()}
+    if isinstance(value, (list, tuple)):
+        if len(value) <= 16:
+            return [summarised(item) for item in value]
+        return {'length': len(value), 'head': [summarised(item) for item in value[:8]]}
+    if hasattr(value, '__slots__'):
+        return {name: summarised(getattr(value, name)) for name in value.__slots__}
+    return value
+
+
+def untyped(value):
+    """A read_mcap.mjs summary without the JavaScript array type names."""
+    if isinstance(value, dict):
+        return {key: untyped(item) for key, item in value.items() if key != 'type' or
+                not isinstance(item, str) or not item.endswith('Array')}
+    if isinstance(value, list):
+        return [untyped(item) for item in value]
+    return value
+
+
+def test_every_field_equals_the_python_ros2_decoder(recording):
+    """First and last message of every topic, field by field, against mcap_ros2."""
+    path, report, _ = recording
+    python = {}
+    with open(path, 'rb') as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            python.setdefault(channel.topic, [msg, msg])[1] = msg
+    for topic, entry in report['indexed']['topics'].items():
+        first, last = python[topic]
+        assert untyped(entry['first']['message']) == summarised(first), topic
+        assert untyped(entry['last']['message']) == summarised(last), topic
 
 
 def test_a_bad_topic_does_not_stop_the_others(node, tmp_path):
