@@ -160,6 +160,17 @@ def test_counts_equal_the_python_reader_and_both_passes_agree(recording):
         t: str(c) for t, (c, _, _) in python.items()}
 
 
+def test_seeking_finds_the_messages_foxglove_shows(recording):
+    """At the middle message's time: the messages at that time, and per topic the
+    latest one at or before it (Foxglove's backfill when it seeks)."""
+    _, report, _ = recording
+    seek = report['seek']
+    assert 'error' not in seek and 'at_time_outside' not in seek
+    assert seek['at_time'] == seek['expected_at_time'] > 1
+    for topic, backfill in seek['backfill'].items():
+        assert backfill['got'] == backfill['expected'] is not None, topic
+
+
 def decoded(report: dict, topic: str) -> tuple[dict, dict]:
     """(first, last) decoded message of a topic."""
     entry = report['indexed']['topics'][topic]

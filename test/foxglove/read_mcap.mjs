@@ -319,6 +319,7 @@ async function indexedPass(readable, decompressHandlers, out, perTopic) {
   let total = 0;
   let previous = -1n;
   let outOfOrder = 0;
+  const logTimes = []; // [log time, topic] of every message, for the seek check
   try {
     for await (const message of reader.readMessages()) {
       total += 1;
@@ -327,6 +328,7 @@ async function indexedPass(readable, decompressHandlers, out, perTopic) {
       const channel = reader.channelsById.get(message.channelId);
       const name = channel?.topic ?? `#${message.channelId}`;
       topics[name] ??= newTopic();
+      logTimes.push([message.logTime, name]);
       decodeInto(topics[name], decoders.get(message.channelId) ?? { error: new Error(`no channel ${message.channelId}`) }, message);
     }
   } catch (error) {
@@ -352,6 +354,37 @@ async function indexedPass(readable, decompressHandlers, out, perTopic) {
   }
   out.reverse = { total: reverseTotal, topics: reverse };
   phase("indexed_reverse");
+
+  // Seeking to the middle message's time as Foxglove does: the messages at that
+  // time (startTime = endTime), and per topic the backfill, the latest message at
+  // or before it (reverse, endTime). Expected values come from the forward pass.
+  if (logTimes.length > 0) {
+    const time = logTimes[Math.floor(logTimes.length / 2)][0];
+    const seek = { time: time.toString(), at_time: 0, expected_at_time: 0, backfill: {} };
+    const expected = {};
+    for (const [logTime, name] of logTimes) {
+      if (logTime === time) seek.expected_at_time += 1;
+      if (logTime <= time) expected[name] = logTime.toString();
+    }
+    try {
+      for await (const message of reader.readMessages({ startTime: time, endTime: time })) {
+        if (message.logTime === time) seek.at_time += 1;
+        else seek.at_time_outside = (seek.at_time_outside ?? 0) + 1;
+      }
+      for (const channel of reader.channelsById.values()) {
+        let got = null;
+        for await (const message of reader.readMessages({ topics: [channel.topic], endTime: time, reverse: true })) {
+          got = message.logTime.toString();
+          break;
+        }
+        seek.backfill[channel.topic] = { got, expected: expected[channel.topic] ?? null };
+      }
+    } catch (error) {
+      seek.error = errorText(error);
+    }
+    out.seek = seek;
+  }
+  phase("indexed_seek");
 
   // Per topic, through the message indexes of that channel only (as a panel
   // subscribes). One pass over the file per topic: --no-per-topic skips it.
