@@ -49,7 +49,8 @@ def node() -> str:
             continue
         installed = HERE / path / 'package.json'
         if not installed.is_file():
-            stale.append(f'{path} missing')
+            if not entry.get('optional'):
+                stale.append(f'{path} missing')
         elif json.loads(installed.read_text()).get('version') != entry['version']:
             stale.append(f'{path} is not {entry["version"]}')
     if stale:
