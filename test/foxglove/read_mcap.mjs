@@ -18,8 +18,9 @@
 // and attachments, then per topic: message count, first/last log time (bigint
 // as a string), the first and last decoded message, decode errors, trailing
 // bytes after the decoded message, and re-encoding mismatches; the same counts
-// read backwards (as Foxglove backfills) and topic by topic; and the counts of a
-// plain streaming pass. Arrays longer than 16 are summarised as their type,
+// read backwards and topic by topic; a seek to the middle message's time (the
+// messages at that time, and per topic the latest one before it, as Foxglove
+// backfills); and the counts of a plain streaming pass. Arrays longer than 16 are summarised as their type,
 // length and first 8 values, plus for uint8 data the byte sum and sha256.
 //
 // Exit status: 0 when the JSON was printed (problems are reported inside it,
@@ -467,7 +468,12 @@ async function main() {
   };
   let status = 0;
   try {
-    await indexedPass(new FileReadable(handle, BigInt(size)), decompressHandlers, out, perTopic);
+    const readable = new FileReadable(handle, BigInt(size));
+    try {
+      await indexedPass(readable, decompressHandlers, out, perTopic);
+    } finally {
+      out.indexed_file_reads = { reads: readable.reads, bytes: readable.bytesRead.toString() };
+    }
   } catch (error) {
     out.fatal = errorText(error);
     status = 1;
