@@ -27,7 +27,14 @@ $(DEV_STAMP): $(RUNTIME_STAMP) requirements-dev.txt
 	$(PIP) install --quiet -r requirements-dev.txt
 	touch $@
 
-venv: $(DEV_STAMP)
+# Foxglove's own MCAP and ROS 2 readers (npm) for test/test_foxglove.py, from the lockfile.
+FOXGLOVE_MODULES := test/foxglove/node_modules/.package-lock.json
+
+$(FOXGLOVE_MODULES): test/foxglove/package.json test/foxglove/package-lock.json
+	npm ci --prefix test/foxglove --no-audit --no-fund --loglevel=error
+	touch $@
+
+venv: $(DEV_STAMP) $(FOXGLOVE_MODULES)
 
 demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/make_demo_take $(DEMO_DIR)
@@ -35,11 +42,11 @@ demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/playback --ros-args -p take_dir:=$(abspath $(DEMO_DIR)) -p record:=$(abspath $(DEMO_MCAP))
 	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
 
-test: $(DEV_STAMP)
+test: $(DEV_STAMP) $(FOXGLOVE_MODULES)
 	$(PY) -m pytest
 
 clean:
-	rm -rf $(VENV) build install log .pytest_cache .hypothesis
+	rm -rf $(VENV) build install log .pytest_cache .hypothesis test/foxglove/node_modules
 
 bench: $(DEV_STAMP)
 	$(PY) bench/bench.py

@@ -184,10 +184,10 @@ def test_decoded_values_equal_the_dataset(recording, take):
     for s, sensor in enumerate(take.sensors.names):
         for msg, frame in zip(decoded(report, names.absolute(names.imu_topic(sensor))),
                               (0, last)):
-            w, x, y, z = take.orientations(frame)[s].tolist()
+            w, x, y, z = take.world.quaternions_wxyz(take.orientations(frame)[s]).tolist()
             q = msg['orientation']
             assert (q['x'], q['y'], q['z'], q['w']) == (x, y, z, w), (sensor, frame)
-            assert msg['header']['frame_id'] == f'imu_{sensor}'
+            assert msg['header']['frame_id'] == f'mpi08_imu_{sensor}'
     for view in take.views:
         width, height = take.image_size(view)
         for msg, frame in zip(decoded(report, names.absolute(names.silhouette_topic(view))),
