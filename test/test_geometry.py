@@ -141,15 +141,16 @@ def _dense_reference(masks, cams, grid):
     return idx[keep]
 
 
-@pytest.mark.parametrize('voxel_mm, pool', [(30.0, 4), (40.0, 4), (40.0, 1)])
-def test_coarse_to_fine_equals_dense_carving(small_dir, voxel_mm, pool):
+@pytest.mark.parametrize('size, voxel_mm, pool', [((160, 120), 30.0, 4), ((160, 120), 40.0, 4),
+                                                   ((160, 120), 40.0, 1), ((157, 118), 40.0, 4)])
+def test_coarse_to_fine_equals_dense_carving(takes, size, voxel_mm, pool):
     """Exactly the dense centre-sampled hull (pool 1: no pooling slack hides a coarse
-    test that is not conservative)."""
-    take = open_take(small_dir)
+    test that is not conservative; 157 x 118: blocks cut by the image border)."""
+    take = open_take(takes(f'column{size}', rle_order='column', width=size[0], height=size[1]))
     cams = _cams(take)
     grid = plan_grid(hull_bounds(cams, take.mesh.vertices, box_scale=0.6), voxel_mm)
     assert grid.levels >= 2  # the coarse levels are exercised
-    for frame in (0, 11)[:1 if voxel_mm < 35 else 2]:
+    for frame in (0, 5)[:1 if voxel_mm < 35 else 2]:
         masks = [take.mask(v, frame) for v in take.views]
         hull = carve(masks, cams, grid, pool=pool)
         expected = _dense_reference(masks, cams, grid)

@@ -197,11 +197,11 @@ def _diagnose(views: list[ViewConsistency], unit_hints: list[str], checked: bool
             out.append(f'views {[v.view for v in low]} disagree with the others (IoU {figures}; '
                        f'< {IOU_WARN:g}): likely a wrong or swapped calibration '
                        f'(proj??.dat) of those views, or their silhouette files')
-    unexplained = [v for v in views if v not in low and v.coverage_mean is not None
-                   and v.coverage_mean < COVERAGE_WARN]
+    unexplained = [(v.view, v.coverage_mean) for v in views if v not in low
+                   and v.coverage_mean is not None and v.coverage_mean < COVERAGE_WARN]
     if unexplained:
-        figures = ', '.join(f'{v.view}: {100 * v.coverage_mean:.0f}%' for v in unexplained)
-        out.append(f'views {[v.view for v in unexplained]}: the hull explains only part of '
+        figures = ', '.join(f'{view}: {100 * value:.0f}%' for view, value in unexplained)
+        out.append(f'views {[view for view, _ in unexplained]}: the hull explains only part of '
                    f'their silhouettes ({figures}; consistent views: > '
                    f'{100 * COVERAGE_WARN:.0f}%), so the views disagree: likely a wrong or '
                    f'swapped calibration (proj??.dat), or the RLE pixel order or layout')
@@ -578,3 +578,4 @@ def take_rle_order(take: TakeLike, num_frames: int = 3, **options: Any) -> Order
                         '(take.silhouettes[v].foreground_runs)')
     return decide_rle_order(take_cameras(take), masks, sample_frames(take.num_frames, num_frames),
                             take.mesh.vertices, take.length_unit.scale, **options)
+
