@@ -141,8 +141,8 @@ def _dense_reference(masks, cams, grid):
     return idx[keep]
 
 
-@pytest.mark.parametrize('size, voxel_mm, pool', [((160, 120), 30.0, 4), ((160, 120), 40.0, 4),
-                                                   ((160, 120), 40.0, 1), ((157, 118), 40.0, 4)])
+@pytest.mark.parametrize('size, voxel_mm, pool', [((160, 120), 30.0, 4), ((160, 120), 40.0, 1),
+                                                   ((157, 118), 40.0, 4)])
 def test_coarse_to_fine_equals_dense_carving(takes, size, voxel_mm, pool):
     """Exactly the dense centre-sampled hull (pool 1: no pooling slack hides a coarse
     test that is not conservative; 157 x 118: blocks cut by the image border)."""

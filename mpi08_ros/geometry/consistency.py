@@ -9,10 +9,17 @@ the same check with the silhouettes decoded column- and row-major and picks the
 clearly better order. Both work on plain arrays and callables; the ``take_*``
 functions are duck-typed conveniences over a :class:`mpi08_ros.dataset.Take`.
 
-Thresholds (measured on the synthetic takes, 4 and 8 views, 160 x 120 to
-1004 x 1004, at 2 cm voxels): a consistent take reaches per-view IoU
-0.85-0.95; a wrong pixel order, length unit or swapped calibration falls to
-0.0-0.3. :data:`IOU_WARN` (0.5) sits between the two.
+Thresholds, from measurements on the synthetic takes (3-8 views, 120 x 120 to
+1004 x 1004, 2 cm voxels): a consistent take reaches per-view IoU 0.89-1.0 and
+coverage (the fraction of the silhouette the hull explains) 0.96-1.0. A wrong
+pixel order scrambles non-square silhouettes (IoU 0.06-0.46) and a wrong length
+unit leaves no hull at all: both fall below :data:`IOU_WARN` (0.5). Two errors
+stay above it: a wrong order on square images only transposes the silhouettes,
+and a ring of cameras sees a transposed upright person nearly consistently
+(IoU 0.63-0.79); two swapped cameras show the person from other sides (IoU
+0.63-0.82). The first is caught by comparing with the other order, the second
+by coverage (0.66-0.83, below :data:`COVERAGE_WARN`). These figures come from
+clean synthetic silhouettes; real ones will score lower.
 """
 
 from __future__ import annotations
@@ -42,8 +49,12 @@ COVERAGE_WARN = 0.9
 #: A view where less than this fraction of the rest-pose mesh projects into the
 #: image is reported.
 MESH_INSIDE_WARN = 0.5
-#: Order decision: the winner needs a mean IoU of at least ORDER_MIN_IOU and
-#: ORDER_MARGIN more than the loser (see :func:`decide_rle_order`).
+#: Order decision: the winner needs a mean IoU of at least ORDER_MIN_IOU, a mean
+#: coverage of COVERAGE_WARN, and ORDER_MARGIN more IoU than the loser. Measured
+#: with 3-8 views, the right order led by 0.11-0.84 (least: the default demo
+#: take, 4 views of 1004 x 1004, 0.90 vs 0.79, where a lead of 0.2 would leave it
+#: undecided), while a correct take's mean IoU varies by ~0.01 between frames:
+#: 0.05 is half the smallest lead and 5x the noise.
 ORDER_MIN_IOU = 0.5
 ORDER_MARGIN = 0.05
 #: Fewer views than this constrain the hull too little to judge (with 2 views the
@@ -417,11 +428,13 @@ def decide_rle_order(cameras: Mapping[int, PinholeCamera], masks: OrderedMaskSou
     """Pick the RLE pixel order under which silhouettes and calibration agree.
 
     Carves and compares the sample frames with the masks decoded in each order
-    (same grid, same frames). The winner must reach a mean IoU of ``min_iou``
-    and beat the other order by ``margin`` (see :data:`ORDER_MARGIN` for the
-    measurements behind the defaults); otherwise the decision is None: either
-    nothing agrees (a wrong length unit or calibration breaks both orders) or
-    both agree equally (a silhouette symmetric about the image diagonal).
+    (same grid, same frames). The winner must be consistent (mean IoU >=
+    ``min_iou``, mean coverage >= :data:`COVERAGE_WARN`) and beat the other
+    order by ``margin`` IoU (see :data:`ORDER_MARGIN` for the measurements behind
+    the defaults); otherwise the decision is None: nothing agrees (a wrong
+    length unit or calibration breaks both orders), both agree equally (a
+    silhouette symmetric about the image diagonal), or there are fewer than
+    :data:`MIN_VIEWS` views.
 
     Args:
         cameras: view -> calibration (file length unit).
