@@ -25,7 +25,6 @@ clean synthetic silhouettes; real ones will score lower.
 from __future__ import annotations
 
 import functools
-import importlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -548,9 +547,9 @@ def _take_ordered_masks(take: TakeLike) -> OrderedMaskSource | None:
     if silhouettes is None or not all(hasattr(silhouettes.get(view), 'foreground_runs')
                                       for view in take.views):
         return None
-    # Imported by name at call time: geometry must import without the dataset
-    # layer (which will call geometry while it opens a take).
-    fill_mask = importlib.import_module('mpi08_ros.dataset.rle').fill_mask
+    # Imported at call time: geometry must import without the dataset layer
+    # (which will call geometry while it opens a take).
+    from ..dataset.rle import fill_mask
 
     def masks(view: int, frame: int, order: str) -> np.ndarray:
         width, height = take.image_size(view)
