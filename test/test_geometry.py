@@ -249,20 +249,35 @@ def _ring_camera():
 
 def test_all_foreground_masks_are_flagged_with_bounded_memory(small_dir):
     """Masks that are all person agree on everything the cameras see: the hull
-    fills their common view (~1.2 M voxels here), within the caps, and the
-    report names the RLE layout."""
+    fills their common view, within the caps, and the report names the RLE layout."""
     take = open_take(small_dir)
     full = np.full((120, 160), 255, np.uint8)
     tracemalloc.start()
     try:
         report = check_consistency(take_cameras(take), lambda view, frame: full, [0],
-                                   take.mesh.vertices, take.length_unit.scale, box_scale=0.6)
+                                   take.mesh.vertices, take.length_unit.scale,
+                                   voxel_size_m=0.04)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
     assert report.verdict == 'inconsistent'
     assert 'RLE layout' in _warnings(report)
-    assert peak < 200 << 20
+    assert report.hull_voxels[0] > 100_000  # the whole common view
+    assert peak < 100 << 20
+
+
+def test_report_when_a_carve_is_refused(small_dir):
+    take = open_take(small_dir)
+    full = np.full((120, 160), 255, np.uint8)
+    report = check_consistency(take_cameras(take), lambda view, frame: full, [0, 1],
+                               take.mesh.vertices, take.length_unit.scale,
+                               max_candidates=10_000)
+    assert report.verdict == 'failed'
+    assert report.frames == [] and report.hull_voxels == []
+    assert 'check failed at frame 0' in _warnings(report)
+    assert 'RLE layout' in _warnings(report)
+    assert [v.foreground for v in report.views] == [1.0] * 4
+    json.dumps(report.to_dict())
 
 
 def test_candidate_cap(small_dir):

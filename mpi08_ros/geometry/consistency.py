@@ -33,8 +33,19 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .hull import (DEFAULT_VOXEL_SIZE_M, IOU_STEP, MAX_VOXELS, Bounds, GridTooLarge, VoxelGrid,
-                   carve, hull_bounds, plan_grid, silhouette_overlap)
+from .hull import (
+    DEFAULT_VOXEL_SIZE_M,
+    IOU_STEP,
+    MAX_CANDIDATES,
+    MAX_VOXELS,
+    Bounds,
+    GridTooLarge,
+    VoxelGrid,
+    carve,
+    hull_bounds,
+    plan_grid,
+    silhouette_overlap,
+)
 from .projection import PinholeCamera, camera, project
 
 #: A view whose mean IoU is below this is reported as inconsistent.
@@ -232,7 +243,8 @@ def _diagnose(views: list[ViewConsistency], unit_hints: list[str], checked: bool
 
 @dataclass
 class _Figures:
-    """Per (frame, view) figures of one mask source."""
+    """Per (frame, view) figures of one mask source: (F, V) arrays over the frames
+    evaluated (``foreground`` also over the frame whose carving was refused)."""
 
     iou: np.ndarray
     coverage: np.ndarray
@@ -242,7 +254,8 @@ class _Figures:
 
 
 def _evaluate(cams: Sequence[PinholeCamera], views: Sequence[int], masks: MaskSource,
-              frames: Sequence[int], grid: VoxelGrid, step: int) -> _Figures:
+              frames: Sequence[int], grid: VoxelGrid, step: int,
+              max_candidates: int = MAX_CANDIDATES) -> _Figures:
     """Carve and compare every frame; stops at a frame whose carving is refused."""
     shape = (len(frames), len(views))
     out = _Figures(np.full(shape, np.nan), np.full(shape, np.nan), np.zeros(shape), [])
@@ -251,9 +264,12 @@ def _evaluate(cams: Sequence[PinholeCamera], views: Sequence[int], masks: MaskSo
         out.foreground[row] = [np.count_nonzero(m[::step, ::step]) / max(m[::step, ::step].size, 1)
                                for m in frame_masks]
         try:
-            hull = carve(frame_masks, cams, grid)
+            hull = carve(frame_masks, cams, grid, max_candidates=max_candidates)
         except GridTooLarge as error:
             out.failure = f'frame {frame}: {error}'
+            # Keep the rows of the frames looked at (this one's masks included).
+            out.iou, out.coverage = out.iou[:row], out.coverage[:row]
+            out.foreground = out.foreground[:row + 1]
             break
         out.hull_voxels.append(hull.count)
         overlap = silhouette_overlap(hull, frame_masks, cams, step)
@@ -299,7 +315,8 @@ def check_consistency(cameras: Mapping[int, PinholeCamera], masks: MaskSource,
                       frames: Sequence[int], mesh_vertices: np.ndarray, metres_per_unit: float,
                       *, other_order: MaskSource | None = None,
                       voxel_size_m: float = DEFAULT_VOXEL_SIZE_M, step: int = IOU_STEP,
-                      box_scale: float = 1.0, max_voxels: int = MAX_VOXELS) -> ConsistencyReport:
+                      box_scale: float = 1.0, max_voxels: int = MAX_VOXELS,
+                      max_candidates: int = MAX_CANDIDATES) -> ConsistencyReport:
     """Carve, reproject and compare on some frames; report per view.
 
     Args:
@@ -319,10 +336,11 @@ def check_consistency(cameras: Mapping[int, PinholeCamera], masks: MaskSource,
         step: IoU sampling step, pixels (see :func:`.hull.silhouette_iou`).
         box_scale: carving box half edge per mesh extent.
         max_voxels: cap on the fine grid (dense equivalent).
+        max_candidates: cap on the voxels tested at any level of a carve.
 
     Returns:
-        the report; a grid that would exceed ``max_voxels`` is not allocated but
-        reported as verdict ``failed`` with the likely cause.
+        the report; a grid or a level that would exceed its cap is not allocated
+        but reported as verdict ``failed`` with the likely cause.
     """
     began = time.perf_counter()
     views = sorted(cameras)
@@ -340,7 +358,7 @@ def check_consistency(cameras: Mapping[int, PinholeCamera], masks: MaskSource,
     if grid is None:
         figures = _Figures(*(np.zeros((0, len(views))),) * 3, [])
     else:
-        figures = _evaluate(cams, views, masks, frames, grid, step)
+        figures = _evaluate(cams, views, masks, frames, grid, step, max_candidates)
     done = len(figures.hull_voxels)
     report.frames = frames[:done]
     report.hull_voxels = figures.hull_voxels
@@ -361,7 +379,7 @@ def check_consistency(cameras: Mapping[int, PinholeCamera], masks: MaskSource,
     warnings += _diagnose(report.views, hints, checked=grid is not None)
     if (other_order is not None and grid is not None and not figures.failure
             and len(views) >= MIN_VIEWS):
-        other = _evaluate(cams, views, other_order, report.frames, grid, step)
+        other = _evaluate(cams, views, other_order, report.frames, grid, step, max_candidates)
         report.other_order_iou_mean = _nanmean(other.iou)
         if not other.failure and _clearly_better(
                 (report.other_order_iou_mean, _nanmean(other.coverage)), _nanmean(figures.iou),
