@@ -142,8 +142,9 @@ ORIENTATIONS = Option('orientations', 'string', 'calibrated', 'IMU variant: cali
                       '(SensorOrisTa)', choices=('calibrated', 'global', 'aligned'))
 VIEWS = Option('views', 'int_array', [], 'views to use; empty = every calibrated view',
                minimum=0)
-RLE_ORDER = Option('rle_order', 'string', 'column', 'pixel order of the silhouette runs: '
-                   'column (MATLAB img(:)) or row', choices=RLE_ORDERS)
+RLE_ORDER = Option('rle_order', 'string', 'auto', 'pixel order of the silhouette runs: auto '
+                   '(the order in which silhouettes and calibration agree; column if neither '
+                   'clearly does), column (MATLAB img(:)) or row', choices=('auto',) + RLE_ORDERS)
 RLE_LAYOUT = Option('rle_layout', 'string', 'auto', 'run-length layout: auto (detected per '
                     'file), A, B or C', choices=('auto',) + RLE_LAYOUTS)
 LENGTH_UNIT = Option('length_unit', 'string', 'auto', 'length unit of the mesh and calibration: '

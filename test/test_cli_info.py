@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mpi08_ros import open_take
@@ -84,3 +85,76 @@ def test_warnings_go_to_stderr(make_take):
     result = run_info(str(make_take(uncalibrated_view=99)))
     assert result.returncode == 0
     assert 'warning: ' in result.stderr and 'view 99' in result.stderr
+
+
+def test_geometry_check_is_reported_and_high_on_a_consistent_take(small_dir, capsys):
+    assert info.run(info.parser().parse_args([str(small_dir), '--json'])) == 0
+    captured = capsys.readouterr()
+    geometry = json.loads(captured.out)['geometry']
+    assert geometry['verdict'] == 'consistent' and len(geometry['frames']) == 5
+    assert geometry['voxel_size_m'] == 0.02
+    assert set(geometry['views']) == {'00', '01', '02', '03'}
+    for figures in geometry['views'].values():
+        assert figures['iou'] > 0.8 and figures['mesh_in_image'] == 1.0
+    assert 'warning: geometry' not in captured.err
+    order = json.loads(captured.out)['rle_order']
+    assert order['chosen_by'] == 'auto' and order['order'] == 'column'
+    assert order['iou']['column'] > order['iou']['row'] + 0.05
+
+
+def test_no_geometry_skips_the_check(small_dir, capsys):
+    assert info.run(info.parser().parse_args([str(small_dir), '--json', '--no-geometry'])) == 0
+    assert 'geometry' not in json.loads(capsys.readouterr().out)
+
+
+def swap_calibrations(root):
+    folder = root / 'InputFiles' / 'ProjectionMatrices'
+    first, second = folder / 'proj01.dat', folder / 'proj02.dat'
+    text = first.read_text()
+    first.write_text(second.read_text())
+    second.write_text(text)
+
+
+def calibration_in_metres(root):
+    """Rewrite every proj??.dat with M's translation in metres; the mesh stays in mm."""
+    from mpi08_ros.dataset import read_camera
+    from mpi08_ros.demo import writers
+
+    for path in (root / 'InputFiles' / 'ProjectionMatrices').glob('proj*.dat'):
+        camera = read_camera(path)
+        M = camera.M.copy()
+        M[:3, 3] *= 0.001
+        writers.write_projection(path, np.hstack([camera.K, np.zeros((3, 1))]) @ M, camera.K, M)
+
+
+@pytest.mark.parametrize('break_take, args, cause', [
+    (None, ['--rle-order', 'column'], 'RLE pixel order'),  # a row-major take read as column
+    (swap_calibrations, [], 'calibration'),
+    (calibration_in_metres, [], 'length unit'),
+])
+def test_an_inconsistent_take_warns_naming_the_likely_causes(make_take, capsys, break_take,
+                                                             args, cause):
+    root = make_take(rle_order='row' if break_take is None else 'column')
+    if break_take is not None:
+        break_take(root)
+    assert info.run(info.parser().parse_args([str(root), '--json', *args])) == 0
+    captured = capsys.readouterr()
+    geometry = json.loads(captured.out)['geometry']
+    assert geometry['verdict'] != 'consistent'
+    assert min(v['iou'] or 0.0 for v in geometry['views'].values()) < 0.5 or \
+        min(v['coverage'] or 0.0 for v in geometry['views'].values()) < 0.9
+    warnings = [line for line in captured.err.splitlines() if line.startswith('warning: geometry')]
+    assert warnings and any(cause in line for line in warnings), captured.err
+
+
+@pytest.mark.parametrize('written, size', [('row', (160, 120)), ('column', (160, 120)),
+                                           ('row', (128, 128)), ('column', (128, 128))])
+def test_auto_rle_order_picks_the_order_the_take_was_written_in(make_take, written, size):
+    width, height = size
+    take = open_take(make_take(rle_order=written, width=width, height=height))
+    assert take.rle_order_decision is not None and take.rle_order_decision.order == written
+    assert {s.order for s in take.silhouettes.values()} == {written}
+    other = 'row' if written == 'column' else 'column'
+    iou = take.rle_order_decision.iou
+    assert iou[written] > 0.8 and iou[written] >= iou[other] + 0.05
+    assert open_take(take.files.root, rle_order=other).silhouettes[0].order == other  # forced

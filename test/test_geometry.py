@@ -316,7 +316,8 @@ def test_report_on_a_correct_take(small_dir):
 def test_row_major_take_read_column_major(takes, small_dir, size):
     good = take_consistency(open_take(takes(f'column{size}', rle_order='column', width=size[0],
                                             height=size[1])))
-    take = open_take(takes(f'row{size}', rle_order='row', width=size[0], height=size[1]))
+    take = open_take(takes(f'row{size}', rle_order='row', width=size[0], height=size[1]),
+                     rle_order='column')  # forced: auto would pick row
     assert take.silhouettes[0].order == 'column'
     report = take_consistency(take)
     assert report.verdict == 'inconsistent'

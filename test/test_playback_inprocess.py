@@ -308,3 +308,39 @@ def test_empty_take_dir_plays_the_built_in_demo_take(graph, tmp_path, monkeypatc
     assert node.stats.frames == 4
     (cached,) = (tmp_path / 'cache' / 'mpi08_ros').iterdir()
     assert node.take.files.root == cached and open_take(cached).views == (0, 1, 2, 3)
+
+
+def test_rig_and_take_info_are_latched_for_any_late_subscriber(graph, play, take):
+    import json
+
+    node = play(start_paused=True, start_frame=3)
+    _, topics = make_topics(take)
+    latched = [t for t in topics if t[0] in ('/mpi08/cameras', '/mpi08/take_info')]
+    late = Listener(graph, latched, name='rviz_like')
+    assert late.wait_for(lambda r: all(len(r[name]) == 1 for name, _, _ in latched))
+    markers = late.messages('/mpi08/cameras')[0].markers
+    assert sorted(m.id for m in markers if m.ns == 'mpi08_cameras/frustum') == list(take.views)
+    info = json.loads(late.messages('/mpi08/take_info')[0].data)
+    assert info['first_frame'] == 3 and info['stamp_origin_ns'] == node.origin_ns
+    assert info['views'][0]['silhouette_topic'] == '/mpi08/cam00/silhouette'
+    # The first played frame is stamped with the node's clock at start (the stamp rule).
+    assert node.stream.stamp_ns(3) == info['stamp_origin_ns'] + 3 * FRAME_NS
+
+
+def test_clock_keeps_coming_at_10_hz_with_the_frozen_time_while_paused(graph, play, take):
+    _, topics = make_topics(take, publish_clock=True)
+    listener = Listener(graph, topics)
+    node = play(publish_clock=True, start_paused=True,
+                wait_for_subscribers=listener.frame_subscriptions)
+    for _ in range(3):
+        assert listener.call(f'{NODE}/step').success
+    assert listener.wait_for(lambda r: len(r['/mpi08/imu/upper_back']) == 3)
+    before = listener.count('/clock')
+    time.sleep(0.55)  # paused: about five 10 Hz ticks must arrive meanwhile
+    ticks = listener.messages('/clock')[before:]
+    assert 3 <= len(ticks) <= 8, len(ticks)
+    times = {m.clock.sec * 1_000_000_000 + m.clock.nanosec for m in ticks}
+    assert len(times) == 1  # frozen
+    last_frame = stamp_ns(listener.messages('/mpi08/imu/upper_back')[-1])
+    assert last_frame <= times.pop() < last_frame + FRAME_NS
+    assert node.close() == 0

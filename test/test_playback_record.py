@@ -64,6 +64,12 @@ def test_recording_holds_exactly_the_published_bytes(ros_env, tmp_path, take_dir
         stamps = [stamp_ns(msg) for _, msg in recorded['/mpi08/cam03/silhouette']]
         assert np.all(np.diff(stamps) == 25_000_000)  # header stamps stay dataset time
         assert len(recorded['/mpi08/mesh']) == 1
+        # The full TF tree and the rig are recorded even where tf2_msgs is not installed.
+        for latched in ('/tf_static', '/mpi08/cameras', '/mpi08/take_info'):
+            assert len(recorded[latched]) == 1, latched
+        tf = recorded['/tf']
+        assert len(tf) == take.num_frames
+        assert [stamp_ns(t) for _, m in tf for t in m.transforms[:1]] == stamps
     finally:
         listener.close()
         node.close()

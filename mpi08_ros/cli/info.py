@@ -24,6 +24,9 @@ from ._common import (
     stream_options,
 )
 
+#: Frames the consistency check carves (evenly spaced over the take).
+GEOMETRY_FRAMES = 5
+
 
 def parser() -> argparse.ArgumentParser:
     """Command-line interface."""
@@ -33,6 +36,9 @@ def parser() -> argparse.ArgumentParser:
     add_take_arguments(p)
     add_options(p, [o for o in STREAM_OPTIONS if o.name in ('frame_prefix', 'world_frame')])
     p.add_argument('--json', action='store_true', help='print a JSON object instead of text')
+    p.add_argument('--no-geometry', dest='geometry', action='store_false',
+                   help='skip the consistency check of silhouettes and calibration (a visual '
+                   f'hull carved from {GEOMETRY_FRAMES} evenly spaced frames)')
     return p
 
 
@@ -73,6 +79,7 @@ def summary(take, frames) -> dict:
         'rle': {f'{view:02d}': {'layout': take.silhouettes[view].layout,
                                 'order': take.silhouettes[view].order}
                 for view in take.views},
+        'rle_order': _rle_order(take),
         'files': {
             'root': str(files.root),
             'mesh': str(files.mesh),
@@ -83,6 +90,49 @@ def summary(take, frames) -> dict:
         },
         'warnings': [str(warning) for warning in take.warnings],
     }
+
+
+def _rle_order(take) -> dict:
+    """How the RLE pixel order was chosen (``auto``: both orders' hull IoU)."""
+    decision = take.rle_order_decision
+    order = take.silhouettes[take.views[0]].order
+    if decision is None:
+        return {'order': order, 'chosen_by': 'option'}
+    return {'order': order, 'chosen_by': 'auto', 'decided': decision.order is not None,
+            'iou': decision.iou, 'coverage': decision.coverage, 'frames': decision.frames,
+            'reason': decision.reason}
+
+
+def geometry_summary(report) -> dict:
+    """The consistency report (:class:`~mpi08_ros.geometry.ConsistencyReport`) as ``info``
+    shows it: verdict, frames, voxel size, IoU and mesh projection per view, warnings."""
+    return {
+        'verdict': report.verdict, 'frames': report.frames,
+        'voxel_size_m': report.voxel_size_m, 'iou_mean': report.iou_mean,
+        'other_order_iou_mean': report.other_order_iou_mean,
+        'views': {f'{v.view:02d}': {'iou': v.iou_mean, 'iou_per_frame': v.iou_per_frame,
+                                    'coverage': v.coverage_mean,
+                                    'mesh_in_front': v.mesh_in_front,
+                                    'mesh_in_image': v.mesh_in_image}
+                  for v in report.views},
+        'warnings': report.warnings, 'seconds': round(report.seconds, 3),
+    }
+
+
+def _percent(value) -> str:
+    return '-' if value is None else f'{100 * value:.0f}%'
+
+
+def _print_geometry(geometry: dict, rle_order: dict) -> None:
+    print(f'geometry (visual hull of {len(geometry["frames"])} frames, '
+          f'{100 * geometry["voxel_size_m"]:g} cm voxels): {geometry["verdict"]}')
+    for view, figures in geometry['views'].items():
+        iou = '-' if figures['iou'] is None else f'{figures["iou"]:.2f}'
+        print(f'  view {view}: IoU {iou}, coverage {_percent(figures["coverage"])}; rest-pose '
+              f'mesh in front {_percent(figures["mesh_in_front"])}, in the image '
+              f'{_percent(figures["mesh_in_image"])}')
+    if rle_order['chosen_by'] == 'auto':
+        print(f'  RLE pixel order: {rle_order["reason"]}')
 
 
 def _print_text(info: dict) -> None:
@@ -119,6 +169,8 @@ def _print_text(info: dict) -> None:
         print(f'  view {view}: {check["p_relative_error"]:.2e}  rotation '
               f'{check["rotation_orthonormality_error"]:.1e}  centre ({x:.3f}, {y:.3f}, '
               f'{z:.3f})  RLE layout {rle["layout"]}, {rle["order"]}-major')
+    if 'geometry' in info:
+        _print_geometry(info['geometry'], info['rle_order'])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -142,6 +194,15 @@ def run(args: argparse.Namespace) -> int:
     take = open_take_from_args(args)
     print_warnings(take.warnings)
     info = summary(take, FrameIds.of(stream_options(args)))
+    if args.geometry:
+        from ..geometry import take_consistency
+
+        # With rle_order auto both orders were carved already; otherwise check the other.
+        report = take_consistency(take, GEOMETRY_FRAMES,
+                                  check_order=take.rle_order_decision is None)
+        info['geometry'] = geometry_summary(report)
+        for warning in report.warnings:
+            print(f'warning: geometry: {warning}', file=sys.stderr)
     if args.json:
         print(json.dumps(info, indent=2))
     else:

@@ -12,11 +12,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import OptionError
+from ..geometry.consistency import OrderDecision, decide_rle_order, sample_frames
+from ..geometry.projection import camera
 from ..options import SENSOR_NAMES, VIEWS, TakeOptions
 from .cameras import Camera, read_camera
 from .discovery import Inventory, TakeFiles, scan, select_take
 from .errors import DatasetError, DatasetWarning
 from .mesh import Mesh, read_mesh
+from .rle import fill_mask
 from .sensors import SensorStream, read_sensor_stream
 from .silhouettes import Silhouettes, read_silhouettes
 from .world import LengthUnit, WorldConvention, decide_length_unit
@@ -83,6 +86,8 @@ class Take:
         options: the options the take was opened with.
         inputs: every database file found under the searched directory (and the
             overrides): what no output may overwrite.
+        rle_order_decision: with ``rle_order: auto``, how the pixel order was decided
+            (both orders' hull consistency), else None.
     """
 
     files: TakeFiles
@@ -99,6 +104,7 @@ class Take:
     warnings: tuple[DatasetWarning, ...]
     options: TakeOptions = field(default_factory=TakeOptions)
     inputs: tuple[Path, ...] = ()
+    rle_order_decision: OrderDecision | None = None
 
     @property
     def take_id(self) -> str:
@@ -222,11 +228,12 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
     warnings += _unplaced_sensors(sensors, mesh)
     cameras = {}
     silhouettes = {}
+    read_order = 'column' if options.rle_order == 'auto' else options.rle_order
     for view in usable:
         cameras[view] = read_camera(files.projections[view], view=view)
         warnings += cameras[view].warnings
         silhouettes[view] = read_silhouettes(files.silhouettes[view], layout=options.rle_layout,
-                                             order=options.rle_order, view=view)
+                                             order=read_order, view=view)
         warnings += silhouettes[view].warnings
 
     num_frames = _common_length(silhouettes, sensors, root, warnings)
@@ -238,13 +245,41 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
     unit = decide_length_unit(mesh.bounding_box_extent(), options.length_unit)
     if unit.guessed:
         warnings.append(DatasetWarning(files.mesh, f'length unit: {unit.reason}'))
+    decision = None
+    if options.rle_order == 'auto':
+        decision = _decide_rle_order(cameras, silhouettes, mesh, unit, num_frames)
+        order = decision.order or 'column'
+        if decision.order is None:
+            warnings.append(DatasetWarning(root, f'rle_order auto: {decision.reason}; using '
+                                           f'column (set rle_order to be sure)'))
+        silhouettes = {view: replace(s, order=order) for view, s in silhouettes.items()}
     return Take(
         files=files, mesh=mesh, cameras=cameras, silhouettes=silhouettes, sensors=sensors,
         orientation_variant=options.orientations, views=tuple(usable), fps=float(fps),
         num_frames=num_frames, length_unit=unit,
         world=WorldConvention(unit.scale, options.up_axis), warnings=tuple(warnings),
-        options=options, inputs=_input_files(inventory, files),
+        options=options, inputs=_input_files(inventory, files), rle_order_decision=decision,
     )
+
+
+#: Frames sampled to decide the RLE pixel order (``rle_order: auto``): 3 frames of 8
+#: views at 1004x1004 take about 0.1-0.2 s on the project's 2-core machine.
+ORDER_SAMPLE_FRAMES = 3
+
+
+def _decide_rle_order(cameras: dict[int, Camera], silhouettes: dict[int, Silhouettes],
+                      mesh: Mesh, unit: LengthUnit, num_frames: int) -> OrderDecision:
+    """The pixel order under which silhouettes and calibrations agree (visual hull)."""
+    views = sorted(cameras)
+    pinholes = {view: camera(cameras[view].K, cameras[view].M,
+                             (silhouettes[view].width, silhouettes[view].height))
+                for view in views}
+
+    def masks(view: int, frame: int, order: str) -> np.ndarray:
+        s = silhouettes[view]
+        return fill_mask(s.foreground_runs(frame), s.height, s.width, order)
+    return decide_rle_order(pinholes, masks, sample_frames(num_frames, ORDER_SAMPLE_FRAMES),
+                            mesh.vertices, unit.scale)
 
 
 def _named_unit_sensors(sensors: SensorStream, given: tuple[str, ...]) -> SensorStream:
