@@ -35,6 +35,20 @@ def small_dir(tmp_path_factory) -> Path:
     return write_demo_take(tmp_path_factory.mktemp('small'), small_options())
 
 
+@pytest.fixture(scope='session')
+def take_dir(tmp_path_factory) -> Path:
+    """The playback tests' take: 4 views of 160x120, 40 frames (1 s at 40 fps)."""
+    return write_demo_take(tmp_path_factory.mktemp('node_take'), small_options(frames=40))
+
+
+@pytest.fixture(scope='session')
+def take(take_dir):
+    """``take_dir``, opened."""
+    from mpi08_ros import open_take
+
+    return open_take(take_dir)
+
+
 @pytest.fixture
 def make_take(tmp_path):
     """Build a small take variant: ``make_take(rle_layout='B', ...)``."""

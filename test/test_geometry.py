@@ -336,13 +336,14 @@ def _rewrite_projections(root: Path, change) -> None:
         writers.write_projection(path, np.hstack([K, np.zeros((3, 1))]) @ M, K, M)
 
 
+def _translation_in_metres(K, M):
+    M[:3, 3] *= 0.001
+    return K, M
+
+
 def test_translation_in_metres_with_the_mesh_in_mm(small_dir, copy_take):
     root = copy_take(small_dir)
-
-    def metres(K, M):
-        M[:3, 3] *= 0.001
-        return K, M
-    _rewrite_projections(root, metres)
+    _rewrite_projections(root, _translation_in_metres)
     take = open_take(root)
     assert take.length_unit.unit == 'mm'
     report = take_consistency(take)
@@ -406,11 +407,7 @@ def test_order_decision_picks_the_written_order(takes, order, size):
 
 def test_order_decision_undecided_when_nothing_agrees(small_dir, copy_take):
     root = copy_take(small_dir)
-
-    def metres(K, M):
-        M[:3, 3] *= 0.001
-        return K, M
-    _rewrite_projections(root, metres)
+    _rewrite_projections(root, _translation_in_metres)
     decision = take_rle_order(open_take(root))
     assert decision.order is None
     assert 'undecided' in decision.reason

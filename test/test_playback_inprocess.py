@@ -18,7 +18,6 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from mpi08_ros import open_take
-from mpi08_ros.demo.synthetic import small_options, write_demo_take
 from mpi08_ros.errors import OptionError
 from mpi08_ros.mapping import names
 from mpi08_ros.mapping.stream import TakeStream
@@ -29,17 +28,6 @@ from ros_helpers import NODE, Graph, Listener, domain_id, frame_topic_names, mak
 
 pytestmark = [pytest.mark.ros]
 FRAME_NS = 25_000_000
-
-
-@pytest.fixture(scope='module')
-def take_dir(tmp_path_factory):
-    """A 40-frame, 4-view take (1 s at 40 fps)."""
-    return write_demo_take(tmp_path_factory.mktemp('node_take'), small_options(frames=40))
-
-
-@pytest.fixture(scope='module')
-def take(take_dir):
-    return open_take(take_dir)
 
 
 @pytest.fixture

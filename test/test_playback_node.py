@@ -11,25 +11,12 @@ import signal
 
 import pytest
 
-from mpi08_ros import open_take
-from mpi08_ros.demo.synthetic import small_options, write_demo_take
 from mpi08_ros.mapping import names
 from mpi08_ros.mapping.stream import TakeStream
 
 from ros_helpers import Listener, NodeProcess, frame_topic_names, make_topics, stamp_ns
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
-
-
-@pytest.fixture(scope='module')
-def take_dir(tmp_path_factory):
-    """A 40-frame, 4-view take (1 s at 40 fps)."""
-    return write_demo_take(tmp_path_factory.mktemp('node_take'), small_options(frames=40))
-
-
-@pytest.fixture(scope='module')
-def take(take_dir):
-    return open_take(take_dir)
 
 
 @pytest.fixture
