@@ -268,6 +268,18 @@ def test_a_bare_y_on_the_command_line_is_reported_with_the_allowed_values(take_d
     assert 'expected one of' in caught.value.problem and 'bool' in caught.value.problem
 
 
+@pytest.mark.parametrize('value', ['y_up', 'z_up'])
+def test_up_axis_values_from_the_command_line(take_dir, value):
+    graph = Graph(domain_id(), args=['--ros-args', '-p', f'up_axis:={value}', '-p',
+                                     f'take_dir:={take_dir}', '-p', 'frame_prefix:=left_'])
+    try:
+        node = graph.add(PlaybackNode(context=graph.context))
+        assert node.take.world.up_axis == value and node.stream.frames.world == 'left_world'
+        assert node.get_parameter('up_axis').value == value
+    finally:
+        graph.close()
+
+
 def test_params_yaml_file(take_dir, tmp_path):
     params = tmp_path / 'params.yaml'
     text = (Path(__file__).resolve().parents[1] / 'config' / 'playback.yaml').read_text()
