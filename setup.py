@@ -1,3 +1,6 @@
+import os
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'mpi08_ros'
@@ -11,7 +14,11 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['config/playback.yaml']),
+        # The ready-made views and the launch file (per extension: a directory in the list
+        # would break data_files).
+        (os.path.join('share', package_name, 'config'),
+         sorted(glob('config/*.yaml') + glob('config/*.rviz') + glob('config/*.json'))),
+        (os.path.join('share', package_name, 'launch'), sorted(glob('launch/*.launch.py'))),
     ],
     install_requires=['setuptools'],
     python_requires='>=3.11',
