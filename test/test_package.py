@@ -14,6 +14,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take')
+#: Files installed to share/mpi08_ros/ (paths relative to the repository and the share directory).
+INSTALLED_DATA = ('config/playback.yaml', 'config/mpi08.rviz', 'config/foxglove_layout.json',
+                  'launch/playback.launch.py')
 
 
 def test_package_xml_is_format_3_ament_python_and_parses_with_catkin_pkg():
@@ -25,7 +28,9 @@ def test_package_xml_is_format_3_ament_python_and_parses_with_catkin_pkg():
     assert package.get_build_type() == 'ament_python'
     depends = {d.name for d in package.exec_depends}
     assert {'rclpy', 'sensor_msgs', 'geometry_msgs', 'visualization_msgs', 'std_msgs', 'std_srvs',
-            'rosgraph_msgs', 'python3-numpy', 'python3-scipy', 'python3-h5py'} <= depends
+            'rosgraph_msgs', 'python3-numpy', 'python3-scipy', 'python3-h5py', 'launch',
+            'launch_ros'} <= depends
+    assert 'rviz2' not in depends  # optional: only `rviz:=true` starts it
 
 
 def test_setup_cfg_installs_executables_where_ros2_run_looks():
@@ -87,6 +92,12 @@ def test_colcon_build_installs_a_ros_package(tmp_path):
     prefix = workspace / 'install' / 'mpi08_ros'
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'mpi08_ros').exists()
     assert (prefix / 'share' / 'mpi08_ros' / 'package.xml').exists()
+    # The parameter file, the views and the launch file, where the launch file and the
+    # README look for them (ros2 launch finds launch files in share/<pkg>/launch).
+    for source in INSTALLED_DATA:
+        installed = prefix / 'share' / 'mpi08_ros' / source
+        assert installed.is_file(), installed
+        assert installed.read_bytes() == (REPO / source).read_bytes(), installed
     for name in EXECUTABLES:
         executable = prefix / 'lib' / 'mpi08_ros' / name
         assert executable.exists(), executable
