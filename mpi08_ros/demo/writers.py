@@ -134,8 +134,8 @@ def _write_mat_v73(path: Path, streams: list[np.ndarray], height: int, width: in
     header = (f'MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: {created} '
               f'HDF5 schema 1.00 .').encode('ascii').ljust(116, b' ')
     header += b'\x00' * 8 + b'\x00\x02' + b'IM'
-    with open(path, 'r+b') as stream:
-        stream.write(header.ljust(512, b'\x00'))
+    with open(path, 'r+b') as mat_file:
+        mat_file.write(header.ljust(512, b'\x00'))
 
 
 def write_silhouettes_dat(path: Path, streams: list[np.ndarray], height: int, width: int,
