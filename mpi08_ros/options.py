@@ -198,6 +198,11 @@ WAIT_FOR_SUBSCRIBERS_TIMEOUT = Option('wait_for_subscribers_timeout', 'double', 
                                       'seconds to wait for them before starting anyway',
                                       minimum=0.0, maximum=86_400.0)
 
+#: ``preview``: the frame to draw (None = the middle frame; checked against the take
+#: when it is open, so that a negative frame and one past the end are the same error).
+FRAME = Option('frame', 'int', None, 'frame to draw (0-based); default: the middle frame',
+               minimum=0, maximum=2**31 - 1)
+
 #: Python API only: a frame-rate override (None = the files' samplingRate).
 FPS = Option('fps', 'double', None, 'frames per second (default: the files\' samplingRate)',
              minimum=1e-6)
@@ -216,7 +221,7 @@ PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, STAR
 PLAYBACK_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS + STREAM_OPTIONS +
                                            PLAYBACK_OPTIONS)
 OPTIONS: dict[str, Option] = {option.name: option for option in
-                              PLAYBACK_PARAMETERS + (COMPRESSION,)}
+                              PLAYBACK_PARAMETERS + (COMPRESSION, FRAME)}
 
 
 def _unset_to_none(value: Any) -> Any:
