@@ -11,6 +11,7 @@ RUNTIME_STAMP := $(VENV)/.runtime-installed
 DEV_STAMP := $(VENV)/.dev-installed
 DEMO_DIR ?= $(VENV)/cache/demo_take
 DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
+DEMO_PREVIEW ?= $(VENV)/cache/demo_preview.png
 
 .PHONY: demo test bench fuzz venv clean
 
@@ -39,7 +40,9 @@ venv: $(DEV_STAMP) $(FOXGLOVE_MODULES)
 demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/make_demo_take $(DEMO_DIR)
 	$(VENV)/bin/info $(DEMO_DIR)
+	$(VENV)/bin/preview $(DEMO_DIR) -o $(DEMO_PREVIEW)
 	$(VENV)/bin/playback --ros-args -p take_dir:=$(abspath $(DEMO_DIR)) -p record:=$(abspath $(DEMO_MCAP))
+	@echo "demo preview: $(abspath $(DEMO_PREVIEW)) (one frame: silhouettes with the visual hull, the rig, the IMUs)"
 	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
 
 test: $(DEV_STAMP) $(FOXGLOVE_MODULES)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take')
+EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take', 'preview')
 #: Files installed to share/mpi08_ros/ (paths relative to the repository and the share directory).
 INSTALLED_DATA = ('config/playback.yaml', 'config/mpi08.rviz', 'config/foxglove_layout.json',
                   'launch/playback.launch.py')
