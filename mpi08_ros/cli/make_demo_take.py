@@ -110,3 +110,7 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> None:
     """Entry point."""
     sys.exit(run_main(parser(), run, argv))
+
+
+if __name__ == '__main__':
+    main()

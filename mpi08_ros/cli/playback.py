@@ -116,3 +116,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv if argv is None else argv)
     parser().parse_args(remove_ros_args(argv)[1:])  # --help, or a usage error (exit 2)
     sys.exit(run(argv))
+
+
+if __name__ == '__main__':
+    main()
