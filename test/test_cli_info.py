@@ -52,10 +52,16 @@ def test_root_with_several_takes_lists_them(make_take, tmp_path, capsys):
     make_take(actor='ab').rename(root)
     second = make_take(actor='br')
     (second / 'Silhouettes').rename(root / 'br_silhouettes')
+    # br's silhouettes came without br's sensor files: listed with the error, exit 1.
     assert info.run(info.parser().parse_args([str(root)])) == 1
     captured = capsys.readouterr()
-    assert '  ab_walk_01\n  br_walk_01' in captured.out
-    assert 'holds 2 takes' in captured.err and '--take' in captured.err
+    lines = captured.out.splitlines()
+    assert lines[0] == f'2 takes under {root}:'
+    assert lines[1].startswith('  ab_walk_01      24 frames at 40 fps')
+    assert lines[2].startswith(f'  br_walk_01  error: {root}: no SensorOrisTaSa*.dat file found '
+                               f'for take br_walk_01')
+    assert captured.err == (f'error: {root} holds 2 takes: ab_walk_01, br_walk_01; 1 cannot be '
+                            f'read: br_walk_01\n')
     assert info.run(info.parser().parse_args([str(root), '--take', 'ab_walk_01'])) == 0
 
 

@@ -20,7 +20,9 @@ from mpi08_ros.dataset import (
     DatasetError,
     read_camera,
     read_mesh,
+    read_sensor_header,
     read_sensor_stream,
+    read_silhouette_header,
     read_silhouettes,
 )
 from mpi08_ros.dataset import rle
@@ -133,6 +135,50 @@ def test_silhouette_mat_parser(data):
 @given(mutated(SEEDS['mat73']))
 def test_silhouette_mat73_parser(data):
     must_parse_or_refuse(_silhouette_file('mat73'), data)
+
+
+def _header_file(kind: str):
+    """The header-only reader refuses or reads, and agrees with the full read."""
+    def parse(data: bytes) -> None:
+        path = WORKDIR / f'MPI_xx_seq_01_40_00.{"dat" if kind == "dat" else "mat"}'
+        path.write_bytes(data)
+        header = read_silhouette_header(path)
+        try:
+            full = read_silhouettes(path)
+        except DatasetError:
+            return  # the header does not check the runs
+        assert (header.height, header.width, header.num_frames, header.sampling_rate) == (
+            full.height, full.width, full.num_frames, full.sampling_rate)
+    return parse
+
+
+@given(inputs(SEEDS['dat']))
+def test_silhouette_dat_header(data):
+    must_parse_or_refuse(_header_file('dat'), data)
+
+
+@given(inputs(SEEDS['mat']))
+def test_silhouette_mat_header(data):
+    must_parse_or_refuse(_header_file('mat'), data)
+
+
+@given(mutated(SEEDS['mat73']))
+def test_silhouette_mat73_header(data):
+    must_parse_or_refuse(_header_file('mat73'), data)
+
+
+@given(inputs(SENSORS))
+def test_sensor_header(data):
+    def parse(data: bytes) -> None:
+        path = WORKDIR / 'SensorOrisTaSa_xx.dat'
+        path.write_bytes(data)
+        counts = read_sensor_header(path)
+        try:
+            stream = read_sensor_stream(path)
+        except DatasetError:
+            return
+        assert counts == (stream.num_frames, stream.num_sensors)
+    must_parse_or_refuse(parse, data)
 
 
 @given(stream=st.lists(st.integers(-3, 40), max_size=30), height=st.integers(1, 6),

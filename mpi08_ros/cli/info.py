@@ -1,8 +1,12 @@
 """``info TAKE_DIR [--take T] [--json]``: what a take holds, and whether it is valid.
 
 Exit 0 when the take is valid, 1 when it is not, 2 on usage errors. At a
-database root without ``--take`` it lists the takes found (stdout) and exits 1
-with the reason on stderr: there is no single take to validate yet.
+database root with several takes and without ``--take`` it lists every take with
+its frames, views and fps, read from the files' headers only (fast: no runs or
+quaternions are read); a take whose files cannot be found or whose headers cannot
+be read is listed with its error, and the exit status is then 1 (one line on
+stderr names those takes). The JSON output always has ``takes``: the listing
+entries of the takes described (one for a single take).
 """
 
 from __future__ import annotations
@@ -17,11 +21,13 @@ from ._common import (
     EXIT_OK,
     add_options,
     add_take_arguments,
+    describe_error,
     open_take_from_args,
     print_error,
     print_warnings,
     run_main,
     stream_options,
+    take_options,
 )
 
 
@@ -121,27 +127,54 @@ def _print_text(info: dict) -> None:
               f'{z:.3f})  RLE layout {rle["layout"]}, {rle["order"]}-major')
 
 
+def _print_listing(root: str, listings) -> None:
+    print(f'{len(listings)} takes under {root}:')
+    width = max(len(listing.take) for listing in listings)
+    for listing in listings:
+        if listing.error is not None:
+            print(f'  {listing.take:<{width}}  error: {describe_error(listing.error)}')
+            continue
+        views = ' '.join(f'{view:02d}' for view in listing.views)
+        image_width, image_height = listing.image_size
+        print(f'  {listing.take:<{width}}  {listing.frames:>6} frames at {listing.fps:g} fps '
+              f'({listing.frames / listing.fps:8.3f} s), {len(listing.views)} views: {views} '
+              f'(image {image_width}x{image_height})')
+
+
+def run_listing(args: argparse.Namespace, inventory) -> int:
+    """Every take under a root: 0, or 1 if any could not be read."""
+    from ..dataset import take_listings
+
+    listings = take_listings(inventory, take_options(args))
+    if args.json:
+        print(json.dumps({'root': args.take_dir,
+                          'takes': [listing.as_dict(describe_error) for listing in listings]},
+                         indent=2))
+    else:
+        _print_listing(args.take_dir, listings)
+    broken = [listing.take for listing in listings if listing.error is not None]
+    if broken:
+        print_error(f'{args.take_dir} holds {len(listings)} takes: '
+                    f'{", ".join(listing.take for listing in listings)}; {len(broken)} cannot '
+                    f'be read: {", ".join(broken)}')
+        return EXIT_ERROR
+    return EXIT_OK
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the take's summary; list the takes at a root with several."""
-    from ..dataset import scan
+    from ..dataset import TakeListing, scan
 
     if not args.take and not args.silhouette_files:
-        takes = scan(args.take_dir).take_ids()
-        if len(takes) > 1:
-            if args.json:
-                print(json.dumps({'root': args.take_dir, 'takes': takes}, indent=2))
-            else:
-                print(f'{len(takes)} takes under {args.take_dir}:')
-                for take_id in takes:
-                    print(f'  {take_id}')
-            print_error(f'{args.take_dir} holds {len(takes)} takes: {", ".join(takes)}; choose '
-                        f'one with --take <actor>_<seq>_<take>')
-            return EXIT_ERROR
+        inventory = scan(args.take_dir)
+        if len(inventory.take_ids()) > 1:
+            return run_listing(args, inventory)
     from ..mapping.names import FrameIds
 
     take = open_take_from_args(args)
     print_warnings(take.warnings)
     info = summary(take, FrameIds.of(stream_options(args)))
+    info['takes'] = [TakeListing.of(take).as_dict()]
     if args.json:
         print(json.dumps(info, indent=2))
     else:

@@ -13,10 +13,13 @@ uncompressed copy holding only those variables.
 from __future__ import annotations
 
 import math
+import os
 import struct
 import zlib
 from pathlib import Path
+from typing import BinaryIO
 
+from ._text import describe_os_error
 from .errors import SilhouetteError
 
 try:  # ISA-L inflates 3-4x faster than zlib
@@ -26,6 +29,8 @@ except ImportError:  # pragma: no cover - isal is in requirements.txt
     _inflater = zlib.decompressobj
     _InflateError = zlib.error
 
+#: What a failed inflate raises (zlib's or ISA-L's error).
+_INFLATE_ERRORS: tuple[type[BaseException], ...] = (zlib.error, _InflateError)  # type: ignore[assignment]
 MI_INT8, MI_INT32, MI_UINT32, MI_MATRIX, MI_COMPRESSED = 1, 5, 6, 14, 15
 #: Numeric data types and their sizes in bytes.
 _NUMERIC_TYPES = {1: 1, 2: 1, 3: 2, 4: 2, 5: 4, 6: 4, 7: 4, 9: 8, 12: 8, 13: 8}
@@ -120,10 +125,43 @@ def _inflate(data: memoryview, budget: int, limit: int, path: Path, position: in
             pending = inflater.unconsumed_tail
             if inflater.eof or (not pending and not piece):
                 break
-    except (zlib.error, _InflateError) as exc:
+    except _INFLATE_ERRORS as exc:
         raise SilhouetteError(path, f'corrupt compressed data at byte {position}: {exc}') \
             from None
     return b''.join(pieces)
+
+
+def _checked_variable(element: bytes, endian: str, wanted: set[str], seen: set[str],
+                      path: Path) -> list | None:
+    """The pieces of an uncompressed copy of one top-level element holding a wanted,
+    well-formed variable, or None for an element that is not one of ``wanted``."""
+    try:
+        inner_kind, inner_start, inner_end, _ = _element(element, 0, len(element), endian)
+        if inner_kind != MI_MATRIX:
+            return None  # not a variable (scipy would refuse it too)
+        name = _variable_name(element, inner_start, inner_end, endian)
+        if name not in wanted:
+            return None
+        if name in seen:
+            raise _Malformed(f'variable {name} appears twice')
+        seen.add(name)
+        _matrix(element, inner_start, inner_end, endian)
+    except _Malformed as exc:
+        raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
+    except (struct.error, ValueError) as exc:
+        raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
+    length = inner_end - inner_start
+    return [struct.pack(endian + 'II', MI_MATRIX, length),
+            memoryview(element)[inner_start:inner_end], bytes(-length % 8)]
+
+
+def _endian(header: bytes, path: Path) -> str:
+    if len(header) < _HEADER:
+        raise SilhouetteError(path, 'not a MATLAB file (shorter than the 128-byte header)')
+    endian = {b'IM': '<', b'MI': '>'}.get(bytes(header[126:128]))
+    if endian is None:
+        raise SilhouetteError(path, 'not a MATLAB v5 file (bad endian indicator)')
+    return endian
 
 
 def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> bytes:
@@ -132,11 +170,7 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
     Raises:
         SilhouetteError: truncated, oversized or malformed content.
     """
-    if len(data) < _HEADER:
-        raise SilhouetteError(path, 'not a MATLAB file (shorter than the 128-byte header)')
-    endian = {b'IM': '<', b'MI': '>'}.get(bytes(data[126:128]))
-    if endian is None:
-        raise SilhouetteError(path, 'not a MATLAB v5 file (bad endian indicator)')
+    endian = _endian(data, path)
     view = memoryview(data)
     out = [bytes(data[:_HEADER])]
     position = _HEADER
@@ -162,22 +196,96 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
             element = bytes(view[position:start + size])
             next_position = start + size + (-size % 8)
         position = next_position
+        pieces = _checked_variable(element, endian, wanted, seen, path)
+        if pieces is not None:
+            out += pieces
+    return b''.join(out)
+
+
+#: Bytes of a variable's start that hold its array flags, dimensions and name (a
+#: name is at most 63 characters; more dimensions than fit are read in full).
+_PEEK_BYTES = 512
+
+
+def _peek_name(stream: BinaryIO, position: int, size: int, compressed: bool,
+               endian: str) -> str | None:
+    """The name of the variable in the top-level element at ``position`` from its
+    first bytes only, or None when they do not tell (the element is then read whole)."""
+    start = position + 8
+    if compressed:
+        stream.seek(start)
+        try:  # a few KB of deflate hold far more than _PEEK_BYTES of output
+            head = _inflater().decompress(stream.read(min(size, 4096)), _PEEK_BYTES)
+        except _INFLATE_ERRORS:
+            return None  # reported when the element is read whole
+    else:
+        stream.seek(position)
+        head = stream.read(min(size + 8, _PEEK_BYTES))
+    try:
+        kind, length = struct.unpack_from(endian + 'II', head, 0)
+        if kind != MI_MATRIX:
+            return None
+        return _variable_name(head, 8, min(8 + length, len(head)), endian)
+    except (_Malformed, struct.error):
+        return None
+
+
+def prepare_header(path: Path, wanted: set[str], max_inflated: int) -> bytes:
+    """Like :func:`prepare` for a few small variables of a file on disk, reading only
+    the first bytes of every other variable (a silhouette file's header without its
+    ``frameRLE``). The file is refused beyond ``max_inflated`` inflated bytes.
+
+    Raises:
+        SilhouetteError: truncated, oversized or malformed content, or an OS error.
+    """
+    try:
+        stream = open(path, 'rb')
+    except OSError as exc:
+        raise SilhouetteError(path, describe_os_error(exc)) from None
+    with stream:
         try:
-            inner_kind, inner_start, inner_end, _ = _element(element, 0, len(element), endian)
-            if inner_kind != MI_MATRIX:
-                continue  # not a variable (scipy would refuse it too)
-            name = _variable_name(element, inner_start, inner_end, endian)
-            if name not in wanted:
-                continue
-            if name in seen:
-                raise _Malformed(f'variable {name} appears twice')
-            seen.add(name)
-            _matrix(element, inner_start, inner_end, endian)
-        except _Malformed as exc:
-            raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
-        except (struct.error, ValueError) as exc:
-            raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
-        length = inner_end - inner_start
-        out += [struct.pack(endian + 'II', MI_MATRIX, length),
-                memoryview(element)[inner_start:inner_end], bytes(-length % 8)]
+            return _prepare_header(stream, path, wanted, max_inflated)
+        except OSError as exc:
+            raise SilhouetteError(path, describe_os_error(exc)) from None
+
+
+def _prepare_header(stream: BinaryIO, path: Path, wanted: set[str], max_inflated: int) -> bytes:
+    total = os.fstat(stream.fileno()).st_size
+    header = stream.read(_HEADER)
+    endian = _endian(header, path)
+    out = [header]
+    position = _HEADER
+    budget = max_inflated
+    seen: set[str] = set()
+    while position < total:
+        stream.seek(position)
+        tag = stream.read(8)
+        if len(tag) < 8:
+            raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
+                                  f'{position}')
+        kind, size = struct.unpack_from(endian + 'II', tag, 0)
+        start = position + 8
+        if kind >> 16:
+            position += 8
+            continue
+        if size > total - start:
+            raise SilhouetteError(path, f'truncated .mat: element at byte {position} declares '
+                                  f'{size} bytes, only {total - start} follow')
+        compressed = kind == MI_COMPRESSED
+        next_position = start + size if compressed else start + size + (-size % 8)
+        name = _peek_name(stream, position, size, compressed, endian)
+        if name is not None and name not in wanted:
+            position = next_position
+            continue
+        stream.seek(start)
+        data = stream.read(size)
+        if compressed:
+            element = _inflate(memoryview(data), budget, max_inflated, path, position)
+            budget -= len(element)
+        else:
+            element = tag + data
+        position = next_position
+        pieces = _checked_variable(element, endian, wanted, seen, path)
+        if pieces is not None:
+            out += pieces
     return b''.join(out)

@@ -20,7 +20,16 @@ from pathlib import Path
 import numpy as np
 
 from ..options import ORIENTATIONS
-from ._text import Source, header_pairs, parse_floats, read_text, source_path, token_lines
+from ._text import (
+    Source,
+    describe_os_error,
+    header_pairs,
+    line_tokens,
+    parse_floats,
+    read_text,
+    source_path,
+    token_lines,
+)
 from .errors import DatasetWarning, SensorFormatError
 
 #: Orientation variants by file-name prefix, longest first so it wins.
@@ -167,6 +176,33 @@ def _parse_sensor_line(tokens: list[str], count: int, path: Path,
         raise SensorFormatError(path, f'{what}: found {len(ids)} sensors, the header says '
                                 f'{count}', line=line)
     return texts, ids
+
+
+def read_sensor_header(path: Path | str) -> tuple[int, int]:
+    """(Numframes, NumSensors) of a SensorOris*.dat file from its first line only, as
+    written (:func:`read_sensor_stream` checks them against the lines that follow).
+    A file whose header is not a plain ASCII line near the top is read whole.
+
+    Raises:
+        SensorFormatError: naming the file and line.
+    """
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise SensorFormatError(path, 'is a directory, expected a file')
+        with open(path, 'rb') as stream:
+            for number, raw in enumerate(stream, 1):
+                if number > 10_000 or len(raw) > 1 << 20 or not raw.isascii():
+                    # No plain header in a sane place (or its decoding depends on the rest
+                    # of the file): the full reader decides.
+                    break
+                tokens = line_tokens(raw.decode('ascii'))
+                if tokens:
+                    return _parse_counts(tokens, path, number)
+    except OSError as exc:
+        raise SensorFormatError(path, describe_os_error(exc)) from None
+    parsed = read_sensor_stream(path)
+    return parsed.num_frames, parsed.num_sensors
 
 
 def read_sensor_stream(source: Source) -> SensorStream:

@@ -133,6 +133,25 @@ class Silhouettes:
             raise IndexError(f'{self.path}: frame {frame} out of range 0..{self.num_frames - 1}')
 
 
+@dataclass(frozen=True)
+class SilhouetteHeader:
+    """A silhouette file's header values, read without its runs.
+
+    Attributes:
+        path: the file read.
+        height, width: image size in pixels.
+        num_frames: frames the header declares (``nframes``; :func:`read_silhouettes`
+            checks it against the runs, this does not).
+        sampling_rate: frames per second as stored (``samplingRate``).
+    """
+
+    path: Path
+    height: int
+    width: int
+    num_frames: int
+    sampling_rate: float
+
+
 # --- reading the variables --------------------------------------------------------------
 
 def _scalar(value, name: str, path: Path, positive_int: bool) -> float:
@@ -179,6 +198,21 @@ def _read_mat_v5(data: bytes, path: Path) -> dict:
     import scipy.io
 
     checked = matv5.prepare(data, path, set(_FIELDS) | {'frameRLE'}, MAX_INFLATED_BYTES)
+    try:
+        contents = scipy.io.loadmat(io.BytesIO(checked), squeeze_me=False,
+                                    struct_as_record=True)
+    except Exception as exc:  # scipy raises many types for corrupt input; translate all
+        raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
+                              f'{exc}') from None
+    return {key: value for key, value in contents.items() if not key.startswith('__')}
+
+
+def _read_mat_v5_header(path: Path) -> dict:
+    import io
+
+    import scipy.io
+
+    checked = matv5.prepare_header(path, set(_FIELDS), MAX_INFLATED_BYTES)
     try:
         contents = scipy.io.loadmat(io.BytesIO(checked), squeeze_me=False,
                                     struct_as_record=True)
@@ -413,36 +447,22 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
     if view is None:
         name = parse_silhouette_name(path.name)
         view = name.view if name else None
-    streams = None
-    if path.suffix.lower() == '.dat':
+    is_dat = path.suffix.lower() == '.dat'
+    if is_dat:
         lines = _dat_lines(path)
         raw, first = _parse_dat_header(lines, path)
     else:
         data = read_source_bytes(path, SilhouetteError, MAX_FILE_BYTES)
-        if data[:8] == b'\x89HDF\r\n\x1a\n' or data[512:520] == b'\x89HDF\r\n\x1a\n':
-            del data
-            raw = _read_mat_v73(path)
-        elif len(data) >= 128 and data[124:126] in (b'\x00\x01', b'\x01\x00'):
-            raw = _read_mat_v5(data, path)
-            del data
-        elif len(data) >= 128 and data[124:126] in (b'\x00\x02', b'\x02\x00'):
+        kind = _mat_kind(data, path)
+        if kind == '7.3':
             del data
             raw = _read_mat_v73(path)
         else:
-            raise SilhouetteError(path, 'not a MATLAB v5/v7/v7.3 .mat file (unrecognised header)')
-
-    is_dat = path.suffix.lower() == '.dat'
-    missing = [name for name in _FIELDS + (() if is_dat else ('frameRLE',)) if name not in raw]
-    if missing:
-        raise SilhouetteError(path, f'missing {", ".join(missing)} (found: '
-                              f'{", ".join(sorted(raw)) or "nothing"})')
-    height = int(_scalar(raw['frameHeight'], 'frameHeight', path, True))
-    width = int(_scalar(raw['frameWidth'], 'frameWidth', path, True))
-    declared = int(_scalar(raw['nframes'], 'nframes', path, True))
-    rate = _scalar(raw['samplingRate'], 'samplingRate', path, False)
-    if height * width > MAX_PIXELS:
-        raise SilhouetteError(path, f'frameHeight x frameWidth = {height}x{width} exceeds the '
-                              f'{MAX_PIXELS} pixel limit')
+            raw = _read_mat_v5(data, path)
+            del data
+    header = _header(raw, path, () if is_dat else ('frameRLE',))
+    height, width, declared = header.height, header.width, header.num_frames
+    rate = header.sampling_rate
     if is_dat:
         streams = _dat_streams(lines, first, path, 2 * height * width + 2)
         count_what, count_unit = 'the file has', 'frame lines'
@@ -454,6 +474,61 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
         raise SilhouetteError(path, f'nframes is {declared} but {count_what} {result.num_frames} '
                               f'{count_unit}')
     return result
+
+
+def _mat_kind(head: bytes, path: Path) -> str:
+    """``5`` (MATLAB v5/v7) or ``7.3`` (HDF5) from a .mat file's first 520 bytes."""
+    if head[:8] == b'\x89HDF\r\n\x1a\n' or head[512:520] == b'\x89HDF\r\n\x1a\n':
+        return '7.3'
+    if len(head) >= 128 and head[124:126] in (b'\x00\x01', b'\x01\x00'):
+        return '5'
+    if len(head) >= 128 and head[124:126] in (b'\x00\x02', b'\x02\x00'):
+        return '7.3'
+    raise SilhouetteError(path, 'not a MATLAB v5/v7/v7.3 .mat file (unrecognised header)')
+
+
+def _header(raw: dict, path: Path, also: tuple[str, ...] = ()) -> SilhouetteHeader:
+    """The checked header values of a file's variables (``also``: further required ones)."""
+    missing = [name for name in _FIELDS + also if name not in raw]
+    if missing:
+        raise SilhouetteError(path, f'missing {", ".join(missing)} (found: '
+                              f'{", ".join(sorted(raw)) or "nothing"})')
+    height = int(_scalar(raw['frameHeight'], 'frameHeight', path, True))
+    width = int(_scalar(raw['frameWidth'], 'frameWidth', path, True))
+    declared = int(_scalar(raw['nframes'], 'nframes', path, True))
+    rate = _scalar(raw['samplingRate'], 'samplingRate', path, False)
+    if height * width > MAX_PIXELS:
+        raise SilhouetteError(path, f'frameHeight x frameWidth = {height}x{width} exceeds the '
+                              f'{MAX_PIXELS} pixel limit')
+    return SilhouetteHeader(path, height, width, declared, rate)
+
+
+def read_silhouette_header(path: Path | str) -> SilhouetteHeader:
+    """Read only a silhouette file's header values (size, ``nframes``,
+    ``samplingRate``): a ``.dat`` file up to its first line of runs, a v5/v7 ``.mat``
+    file's small variables (the first bytes of ``frameRLE`` name it and it is
+    skipped), a v7.3 file's scalar datasets. ``nframes`` is taken as written.
+
+    Raises:
+        SilhouetteError: naming the file.
+    """
+    path = Path(path)
+    if path.suffix.lower() == '.dat':
+        raw, _ = _parse_dat_header(_dat_lines(path), path)
+        return _header(raw, path)
+    try:
+        if path.is_dir():
+            raise SilhouetteError(path, 'is a directory, expected a file')
+        size = path.stat().st_size
+        with open(path, 'rb') as stream:
+            head = stream.read(520)
+    except OSError as exc:
+        raise SilhouetteError(path, describe_os_error(exc)) from None
+    if size > MAX_FILE_BYTES:
+        raise SilhouetteError(path, f'is {size} bytes, over the {MAX_FILE_BYTES} byte limit for '
+                              f'this file type')
+    raw = _read_mat_v73(path) if _mat_kind(head, path) == '7.3' else _read_mat_v5_header(path)
+    return _header(raw, path)
 
 
 def _detect(path: Path, view: int | None, height: int, width: int, rate: float, order: str,
@@ -497,4 +572,5 @@ def _detect(path: Path, view: int | None, height: int, width: int, rate: float, 
                        warnings=tuple(warnings))
 
 
-__all__ = ['Silhouettes', 'SilhouetteName', 'parse_silhouette_name', 'read_silhouettes']
+__all__ = ['SilhouetteHeader', 'SilhouetteName', 'Silhouettes', 'parse_silhouette_name',
+           'read_silhouette_header', 'read_silhouettes']

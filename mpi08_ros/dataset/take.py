@@ -15,6 +15,7 @@ from ..errors import OptionError
 from ..options import SENSOR_NAMES, VIEWS, TakeOptions
 from .cameras import Camera, read_camera
 from .discovery import Inventory, TakeFiles, scan, select_take
+from ._text import describe_os_error
 from .errors import DatasetError, DatasetWarning
 from .mesh import Mesh, read_mesh
 from .sensors import SensorStream, read_sensor_stream
@@ -131,20 +132,7 @@ class Take:
 
     def source_files(self) -> list[SourceFile]:
         """Every file read for this take, with size and sha256 (for provenance)."""
-        entries = [('mesh', self.files.mesh)]
-        entries += [(f'sensors_{self.orientation_variant}',
-                     self.files.sensors[self.orientation_variant])]
-        entries += [(f'projection_{view:02d}', self.files.projections[view]) for view in self.views]
-        entries += [(f'silhouettes_{view:02d}', self.files.silhouettes[view])
-                    for view in self.views]
-        out = []
-        for role, path in entries:
-            digest = hashlib.sha256()
-            with open(path, 'rb') as stream:
-                for block in iter(lambda: stream.read(1 << 20), b''):
-                    digest.update(block)
-            out.append(SourceFile(role, path, os.path.getsize(path), digest.hexdigest()))
-        return out
+        return source_files(self.files, self.orientation_variant, self.views)
 
     def sensor_positions(self) -> np.ndarray:
         """(S, 3) rest-pose position of each sensor's joint, file units, dataset world;
@@ -157,6 +145,53 @@ class Take:
     def _check(self, frame: int) -> None:
         if not 0 <= frame < self.num_frames:
             raise IndexError(f'frame {frame} out of range 0..{self.num_frames - 1}')
+
+
+def source_files(files: TakeFiles, orientations: str, views: tuple[int, ...] | list[int]
+                 ) -> list[SourceFile]:
+    """The files a take of ``files`` with these orientations and views reads, in a fixed
+    order (mesh, sensors, projections, silhouettes), each with its size and sha256."""
+    entries = [('mesh', files.mesh), (f'sensors_{orientations}', files.sensors[orientations])]
+    entries += [(f'projection_{view:02d}', files.projections[view]) for view in views]
+    entries += [(f'silhouettes_{view:02d}', files.silhouettes[view]) for view in views]
+    out = []
+    for role, path in entries:
+        digest = hashlib.sha256()
+        try:
+            with open(path, 'rb') as stream:
+                for block in iter(lambda: stream.read(1 << 20), b''):
+                    digest.update(block)
+            size = os.path.getsize(path)
+        except OSError as exc:
+            raise DatasetError(path, describe_os_error(exc)) from None
+        out.append(SourceFile(role, path, size, digest.hexdigest()))
+    return out
+
+
+def take_source_files(path: Path | str, options: TakeOptions | None = None,
+                      **changes: Any) -> list[SourceFile]:
+    """What :meth:`Take.source_files` of ``open_take(path, options, **changes)`` would
+    return, found and hashed without reading the files as data (for deciding
+    whether an existing conversion is up to date).
+
+    Raises:
+        DatasetError: the take's files cannot be found or read.
+        OptionError: an option outside its allowed values.
+    """
+    options = options or TakeOptions()
+    if changes:
+        options = replace(options, **changes)
+    files = select_files(scan(Path(path)), options)
+    return source_files(files, options.orientations, selected_views(files, options.views,
+                                                                    Path(path)))
+
+
+def select_files(inventory: Inventory, options: TakeOptions) -> TakeFiles:
+    """The files of the take ``options`` select (:func:`select_take` with its options)."""
+    return select_take(inventory, options.take, orientations=options.orientations,
+                       mesh_file=options.mesh_file, sensor_file=options.sensor_file,
+                       projection_dir=options.projection_dir,
+                       silhouette_files=list(options.silhouette_files) or None)
 
 
 class FrameRangeError(OptionError):
@@ -207,12 +242,9 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
         options = replace(options, **changes)  # validates the changed values
     root = Path(path)
     inventory = scan(root)
-    files = select_take(inventory, options.take, orientations=options.orientations,
-                        mesh_file=options.mesh_file, sensor_file=options.sensor_file,
-                        projection_dir=options.projection_dir,
-                        silhouette_files=list(options.silhouette_files) or None)
+    files = select_files(inventory, options)
     warnings = list(files.warnings)
-    usable = _usable_views(files, options.views, root)
+    usable = selected_views(files, options.views, root)
 
     mesh = read_mesh(files.mesh)
     warnings += mesh.warnings
@@ -229,7 +261,9 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
                                              order=options.rle_order, view=view)
         warnings += silhouettes[view].warnings
 
-    num_frames = _common_length(silhouettes, sensors, root, warnings)
+    counts = {f'view {view}': s.num_frames for view, s in silhouettes.items()}
+    counts[sensors.path.name] = sensors.num_frames
+    num_frames = common_length(counts, sensors.path, root, warnings)
     fps = options.fps or _frame_rate(silhouettes, root, warnings)
     sizes = {view: (silhouettes[view].width, silhouettes[view].height) for view in usable}
     if len(set(sizes.values())) > 1:
@@ -275,7 +309,12 @@ def _unplaced_sensors(sensors: SensorStream, mesh: Mesh) -> list[DatasetWarning]
             for name, joint in zip(sensors.names, sensors.joint_ids) if int(joint) not in listed]
 
 
-def _usable_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list[int]:
+def selected_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list[int]:
+    """The views to read: every usable view of ``files``, or those of ``views``.
+
+    Raises:
+        OptionError: ``views`` names a view that is not usable.
+    """
     usable = sorted(files.silhouettes)
     if not views:
         return usable
@@ -286,18 +325,21 @@ def _usable_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list[
     return sorted(set(views))
 
 
-def _common_length(silhouettes: dict[int, Silhouettes], sensors: SensorStream, root: Path,
-                   warnings: list[DatasetWarning]) -> int:
-    """The take's length: the shortest stream (with a warning when they differ)."""
-    counts = {f'view {view}': s.num_frames for view, s in silhouettes.items()}
-    counts[sensors.path.name] = sensors.num_frames
+def common_length(counts: dict[str, int], sensor_path: Path, root: Path,
+                  warnings: list[DatasetWarning]) -> int:
+    """The take's length: the shortest of its streams' frame ``counts`` (by stream
+    name), with a warning when they differ.
+
+    Raises:
+        DatasetError: the take has no frames.
+    """
     num_frames = min(counts.values())
     if len(set(counts.values())) > 1:
         listed = ', '.join(f'{name}: {count}' for name, count in counts.items())
         warnings.append(DatasetWarning(root, f'streams differ in length ({listed}); using the '
                                        f'shortest, {num_frames} frames'))
     if num_frames == 0:
-        raise DatasetError(sensors.path, 'the take has no frames')
+        raise DatasetError(sensor_path, 'the take has no frames')
     return num_frames
 
 

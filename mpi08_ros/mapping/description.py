@@ -4,11 +4,11 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from .. import __version__
-from ..dataset import Take
+from ..dataset import SourceFile, Take
 from . import names
 from .stamps import STAMP_RULE
 
@@ -26,8 +26,7 @@ def describe_take(take: Take, frames: names.FrameIds, *, first_frame: int, last_
         imu_tf: whether ``/tf`` carries the IMU frames.
         resolve: relative topic name -> the name subscribers see.
     """
-    files = [{'role': f.role, 'name': f.path.name, 'size': f.size, 'sha256': f.sha256}
-             for f in take.source_files()]
+    files = file_entries(take.source_files())
     return {
         'take': take.take_id, 'actor': take.files.actor, 'sequence': take.files.sequence,
         'take_number': take.files.take, 'fps': take.fps,
@@ -51,6 +50,12 @@ def describe_take(take: Take, frames: names.FrameIds, *, first_frame: int, last_
         'files': files,
         'writer': f'mpi08_ros {__version__}',
     }
+
+
+def file_entries(files: Iterable[SourceFile]) -> list[dict[str, Any]]:
+    """The ``files`` entry of a description: role, file name, size and sha256 of each."""
+    return [{'role': f.role, 'name': f.path.name, 'size': f.size, 'sha256': f.sha256}
+            for f in files]
 
 
 def as_metadata(description: dict[str, Any]) -> dict[str, str]:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any
 
 from ..dataset import Take
 from ..errors import OptionError
@@ -12,7 +13,7 @@ from ..mapping import names
 from ..mapping.description import as_metadata
 from ..mapping.stamps import DEFAULT_ORIGIN_NS
 from ..mapping.stream import TakeStream
-from ..options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions
+from ..options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions, TakeOptions
 from .recorder import RecordingSummary, TakeRecorder, calibration_attachments, recorded_topics
 
 
@@ -40,9 +41,35 @@ class ConvertOptions:
     background: bool = True
 
 
+#: Take options that only choose files: their effect is in the record's ``files``
+#: (name, size and sha256 of each file read), so they are not part of ``options``.
+_FILE_CHOICES = ('take', 'mesh_file', 'sensor_file', 'projection_dir', 'silhouette_files')
+
+
+def output_options(take_options: TakeOptions, options: ConvertOptions) -> dict[str, Any]:
+    """Every option that shapes a conversion's bytes besides the choice of files, as
+    JSON-ready values: recorded as ``options`` in the file's ``mpi08`` metadata, so that
+    ``convert --all`` can tell an up-to-date output (same files, same options) from a
+    stale one."""
+    record: dict[str, Any] = {}
+    for field in fields(take_options):
+        if field.name not in _FILE_CHOICES:
+            value = getattr(take_options, field.name)
+            record[field.name] = list(value) if isinstance(value, tuple) else value
+    record.update(asdict(options.stream))
+    record.update(start_frame=options.start_frame, end_frame=options.end_frame,
+                  compression=options.compression, stamp_origin_ns=options.stamp_origin_ns,
+                  chunk_crc=options.chunk_crc, zstd_level=options.zstd_level,
+                  chunk_size=options.chunk_size)
+    return record
+
+
 def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = ConvertOptions(),
                  progress: Callable[[int], None] | None = None) -> RecordingSummary:
     """Write frames ``start..end`` of ``take`` to ``out_path`` (atomically).
+
+    The ``mpi08`` metadata record is the stream's description (as ``mpi08/take_info``)
+    plus ``options``, :func:`output_options`.
 
     Static (latched) topics are written once, stamped like the first frame, before it;
     every frame's messages share one stamp, ``origin + (p*N + f) / fps`` (the stamp
@@ -63,7 +90,8 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
                              options.stream.qos_depth)
     first = stream.stamp_ns(stream.start)
     recorder = TakeRecorder(
-        out_path, topics, metadata=as_metadata(stream.description()),
+        out_path, topics, metadata=as_metadata({**stream.description(),
+                                                'options': output_options(take.options, options)}),
         attachments=calibration_attachments(take), attachment_time=first,
         compression=options.compression, chunk_crc=options.chunk_crc,
         zstd_level=options.zstd_level, chunk_size=options.chunk_size,
