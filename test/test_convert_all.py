@@ -204,7 +204,8 @@ def test_jobs_1_and_2_and_one_take_at_a_time_write_the_same_bytes(database, tmp_
     assert 'up to date: ' in result.stdout and result.stdout.count('wrote ') == 3
 
 
-def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path):
+@pytest.mark.parametrize('interrupt', ['ctrl_c', 'sigterm'])
+def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path, interrupt):
     root = build_database(tmp_path / 'MPI08', tmp_path / 'sources', TAKES[:3], frames=8,
                           write_dat=False)
     lengthen(root, 3000)
@@ -217,14 +218,16 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path):
                                     for p in out.iterdir())):
         assert time.monotonic() < deadline and process.poll() is None, process.poll()
         time.sleep(0.01)
-    os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    if interrupt == 'ctrl_c':
+        os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    else:
+        process.terminate()  # a scheduler's cancel: SIGTERM to convert alone
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     assert stderr == 'error: interrupted\n'
-    assert not [p for p in out.iterdir() if p.name.endswith('.partial')]
-    for path in out.iterdir():  # a take that finished before the Ctrl-C is complete
-        with open(path, 'rb') as stream:
-            assert make_reader(stream).get_summary() is not None
+    # The takes in progress (3000 frames each, just begun) were abandoned, not finished,
+    # and neither they nor the take not yet started left anything.
+    assert list(out.iterdir()) == []
     with pytest.raises(ProcessLookupError):
         os.killpg(process.pid, 0)  # no worker is left running
 

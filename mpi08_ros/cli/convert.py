@@ -60,7 +60,7 @@ def parser() -> argparse.ArgumentParser:
                    'directory (not with --take or the file overrides)')
     p.add_argument('-j', '--jobs', type=_positive_int, default=None, metavar='N',
                    help='with --all: takes converted at once, one process each (default: the '
-                   'number of cores)')
+                   'number of cores this process may use)')
     p.add_argument('--force', action='store_true', help='with --all: convert takes whose '
                    'output is up to date too (same source files by sha256, same options)')
     add_options(p, STREAM_OPTIONS)
@@ -244,9 +244,18 @@ class _BatchDisplay:
             self.bar.close()
 
 
+def _cores() -> int:
+    """The cores this process may run on (a SLURM allocation or taskset restricts them)."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
 def _run_all(args: argparse.Namespace) -> int:
     """Every take under the root, one process each; exit 1 if any failed."""
-    import os
     from dataclasses import replace
 
     from ..dataset import DiscoveryError, FrameRangeError, frame_range, list_takes
@@ -272,7 +281,7 @@ def _run_all(args: argparse.Namespace) -> int:
             return 0
         return end - start + 1
 
-    workers = min(args.jobs or os.cpu_count() or 1, len(jobs))
+    workers = min(args.jobs or _cores(), len(jobs))
     display = _BatchDisplay(listings, args.quiet, frames_of)
     began = time.monotonic()
     try:
