@@ -4,7 +4,8 @@ A database of six MPI08-sized takes (4 to 8 views of 1004 x 1004 masks, 100 to
 200 frames, 5 IMUs), laid out like the downloaded one, is generated once and
 cached in ``bench/.cache``. Each variant is a whole process, run ``RUNS`` times,
 interleaved; the table gives the median wall time with the spread (min..max),
-the CPU time of the process and its workers, and the peak RSS of the largest.
+the CPU time of the process and its workers (steadier than wall time on a shared
+machine), and the peak RSS of the largest process.
 The baselines are what a shell loop or GNU parallel does without ``--all``: one
 ``convert --take`` process per take, one or two at a time.
 
@@ -140,7 +141,8 @@ def bench_batch() -> list[str]:
         cpu = statistics.median(c for _, c, _ in runs)
         rows.append(f'  {name:<48} {wall:6.2f} s ({walls[0]:.2f}..{walls[-1]:.2f})  '
                     f'{len(TAKES) / wall * 60:5.1f} takes/min  {frames / wall:5.0f} frames/s  '
-                    f'CPU {cpu:5.2f} s  peak RSS {max(r for _, _, r in runs)} MB')
+                    f'CPU {cpu:5.2f} s ({frames / cpu:4.0f} frames/CPU-s)  '
+                    f'peak RSS {max(r for _, _, r in runs)} MB')
     one = statistics.median(w for w, _, _ in results['convert --all -j 1'])
     two = statistics.median(w for w, _, _ in results['convert --all -j 2'])
     base = statistics.median(w for w, _, _ in results['baseline: convert --take per take, 1 at '

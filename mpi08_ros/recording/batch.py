@@ -196,12 +196,11 @@ def _interrupted(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _work(job: BatchJob, conn: multiprocessing.connection.Connection) -> None:
-    """A worker process: one take, its reports and outcome sent on ``conn``."""
+def _work(job: BatchJob, conn: multiprocessing.connection.Connection, parent: int) -> None:
+    """A worker process of ``parent``: one take, its reports and outcome sent on ``conn``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; it sends SIGTERM
     signal.signal(signal.SIGTERM, _interrupted)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked by the fork
-    parent = os.getppid()
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked by the fork
     try:
         try:
             outcome = run_job(job, lambda kind, value: conn.send((kind, value)), parent)
@@ -245,19 +244,23 @@ _PRELOAD = ('scipy.io', 'scipy.spatial.transform', 'mcap.reader',
             'mpi08_ros.recording.recorder')
 
 
+#: Held back while a worker is forked (see :func:`_signals_blocked`).
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
 @contextmanager
-def _sigint_blocked() -> Iterator[None]:
-    """SIGINT held back while a worker is forked: the child starts with it blocked
-    and ignores it before unblocking (no window where Ctrl-C raises there); here it
-    is delivered on leaving."""
+def _signals_blocked() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while a worker is forked: the child starts with
+    them blocked and unblocks them once its own handlers are in place (no window in
+    which they raise elsewhere); here they are delivered on leaving."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
 
 
 def _exit_reason(process: Any) -> str:
@@ -341,12 +344,12 @@ def convert_all(jobs: Sequence[BatchJob], workers: int,
                 while pending and len(running) < workers:
                     job = pending.popleft()
                     receive, send = context.Pipe(duplex=False)
-                    process = context.Process(target=_work, args=(job, send),
+                    process = context.Process(target=_work, args=(job, send, os.getpid()),
                                               name=f'convert {job.take_id}', daemon=True)
                     running[job.take_id] = _Worker(job, process, receive)
                     sys.stdout.flush()  # a forked child must not write this again
                     sys.stderr.flush()
-                    with _sigint_blocked():
+                    with _signals_blocked():
                         process.start()
                     send.close()
                     on_event('started', job.take_id, None)
