@@ -27,6 +27,7 @@ setup(
             'convert = mpi08_ros.cli.convert:main',
             'info = mpi08_ros.cli.info:main',
             'make_demo_take = mpi08_ros.cli.make_demo_take:main',
+            'visual_hull = mpi08_ros.cli.visual_hull:main',
         ],
     },
 )

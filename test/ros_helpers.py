@@ -31,10 +31,12 @@ _names = itertools.count()
 
 
 class NodeProcess:
-    """``playback --ros-args -p ...`` as a subprocess with its own domain."""
+    """``playback --ros-args -p ...`` (or ``command --ros-args -p ...``) as a subprocess
+    with its own domain."""
 
-    def __init__(self, env: dict, tmp_path: Path, **parameters) -> None:
-        args = [str(BIN / 'playback'), '--ros-args']
+    def __init__(self, env: dict, tmp_path: Path, command: list[str] | None = None,
+                 **parameters) -> None:
+        args = list(command or [str(BIN / 'playback')]) + ['--ros-args']
         for name, value in parameters.items():
             if isinstance(value, bool):
                 value = 'true' if value else 'false'

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take')
+EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take', 'visual_hull')
 
 
 def test_package_xml_is_format_3_ament_python_and_parses_with_catkin_pkg():

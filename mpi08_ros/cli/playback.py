@@ -14,7 +14,7 @@ import os
 import signal
 import sys
 import threading
-from collections.abc import MutableMapping
+from collections.abc import MutableMapping, Sequence
 from pathlib import Path
 
 from ..options import PLAYBACK_PARAMETERS, Option, describe_value
@@ -25,10 +25,11 @@ def _default_text(option: Option) -> str:
     return f"'{option.default}'" if option.kind == 'string' else describe_value(option.default)
 
 
-def parameter_table() -> str:
-    """The parameter table of ``playback --help``: one line per parameter."""
+def parameter_table(options: Sequence[Option] = PLAYBACK_PARAMETERS) -> str:
+    """The parameter table of a node's ``--help`` (``playback``'s by default): one line per
+    parameter."""
     lines = []
-    for option in PLAYBACK_PARAMETERS:
+    for option in options:
         allowed = f' [{" | ".join(option.choices)}]' if option.choices else ''
         lines.append(f'  {option.name:<30} {option.kind:<12} default {_default_text(option):<14} '
                      f'{option.help}{allowed}')
