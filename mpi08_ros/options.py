@@ -198,9 +198,10 @@ WAIT_FOR_SUBSCRIBERS_TIMEOUT = Option('wait_for_subscribers_timeout', 'double', 
                                       'seconds to wait for them before starting anyway',
                                       minimum=0.0, maximum=86_400.0)
 
-# The visual_hull node (mpi08_ros.tracking): its own parameters beside QOS_DEPTH and
-# WAIT_FOR_SUBSCRIBERS_TIMEOUT. ``views`` and ``wait_for_subscribers`` mean there what they
-# mean for a subscriber, so they are options of their own with the playback options' names.
+# The visual_hull node (mpi08_ros.tracking): its own parameters beside
+# WAIT_FOR_SUBSCRIBERS_TIMEOUT. ``views``, ``qos_depth`` and ``wait_for_subscribers`` mean
+# there what they mean for a subscriber, so they are options of their own with the playback
+# options' names.
 VOXEL_SIZE = Option('voxel_size', 'double', 0.02, 'edge of the hull\'s voxels, metres',
                     minimum=0.001, maximum=1.0)
 HULL_VIEWS = Option('views', 'int_array', [], 'views to carve from (mpi08/cam<NN>/...); empty = '
@@ -209,6 +210,9 @@ HULL_VIEWS = Option('views', 'int_array', [], 'views to carve from (mpi08/cam<NN
 BOX_SIZE = Option('box_size', 'double', 0.0, 'edge of the carving cube, metres, centred where '
                   'the cameras\' optical axes meet; 0 = twice the largest side of the latched '
                   'mpi08/mesh', minimum=0.0, maximum=1000.0)
+HULL_QOS_DEPTH = Option('qos_depth', 'int', QOS_DEPTH.default, 'history depth of the '
+                        'camera subscriptions and of mpi08/visual_hull, and the most frames '
+                        'kept waiting for a view\'s message', minimum=1, maximum=100_000)
 HULL_WAIT_FOR_SUBSCRIBERS = Option(
     'wait_for_subscribers', 'int', 0, 'subscribe to the cameras only once this many '
     'subscriptions are matched on mpi08/visual_hull; 0 = at once', minimum=0, maximum=1_000_000)
@@ -231,8 +235,8 @@ PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, STAR
 PLAYBACK_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS + STREAM_OPTIONS +
                                            PLAYBACK_OPTIONS)
 #: Every ROS parameter of the visual_hull node.
-VISUAL_HULL_PARAMETERS: tuple[Option, ...] = (VOXEL_SIZE, HULL_VIEWS, QOS_DEPTH, BOX_SIZE,
-                                              HULL_WAIT_FOR_SUBSCRIBERS,
+VISUAL_HULL_PARAMETERS: tuple[Option, ...] = (VOXEL_SIZE, HULL_VIEWS, HULL_QOS_DEPTH,
+                                              BOX_SIZE, HULL_WAIT_FOR_SUBSCRIBERS,
                                               WAIT_FOR_SUBSCRIBERS_TIMEOUT)
 OPTIONS: dict[str, Option] = {option.name: option for option in
                               PLAYBACK_PARAMETERS + (COMPRESSION,)}

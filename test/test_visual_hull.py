@@ -45,6 +45,11 @@ SUMMARY = re.compile(
 #: Fraction of the posed mesh's vertices within 1.5 voxels of a cloud point (measured
 #: on this take: at least 0.9994 in every frame).
 MIN_COVERAGE = 0.99
+#: How far a cloud point may lie outside the posed mesh's bounding box. A visual hull
+#: is a superset of the body: measured on this take (carved offline, every frame),
+#: 38 of 40 frames stay within 0.5 voxel of the box, and frames 37 and 38 have a
+#: phantom volume 1.8 and 1.6 voxels (3.6 cm) beyond it, the same at 640 x 480.
+OUTSIDE_TOLERANCE = 2 * VOXEL
 
 
 @pytest.fixture(scope='module')
@@ -97,7 +102,7 @@ def play_and_carve(started, ros_env, tmp_path, take_dir, rate: float):
 
 def check_clouds(clouds, info, take) -> list[float]:
     """Every cloud: a frame of the take, in the world frame, inside the posed mesh's
-    bounding box (+ a voxel), covering the mesh. Returns the coverage per cloud."""
+    bounding box (+ 2 voxels), covering the mesh. Returns the coverage per cloud."""
     body = build_humanoid()
     fps, origin = info['fps'], info['stamp_origin_ns']
     stamps = [stamp_ns(cloud) for cloud in clouds]
@@ -113,8 +118,8 @@ def check_clouds(clouds, info, take) -> list[float]:
         truth = take.world.points(posed_vertices(body, pose(frame / fps)))
         low, high = truth.min(axis=0), truth.max(axis=0)
         assert len(points) > 1000
-        outside = np.maximum(low - VOXEL - points, points - high - VOXEL).max()
-        assert outside <= 0, (frame, outside)
+        outside = np.maximum(low - points, points - high).max()
+        assert outside <= OUTSIDE_TOLERANCE, (frame, outside)
         distance, _ = cKDTree(points).query(truth)
         coverages.append(float(np.mean(distance <= 1.5 * VOXEL)))
         assert coverages[-1] >= MIN_COVERAGE, (frame, coverages[-1])

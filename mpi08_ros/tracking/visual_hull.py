@@ -60,9 +60,9 @@ from ..mapping.stamps import time_msg
 from ..mapping.topics import FRAME, LATCHED
 from ..options import (
     BOX_SIZE,
+    HULL_QOS_DEPTH,
     HULL_VIEWS,
     HULL_WAIT_FOR_SUBSCRIBERS,
-    QOS_DEPTH,
     VISUAL_HULL_PARAMETERS,
     VOXEL_SIZE,
     WAIT_FOR_SUBSCRIBERS_TIMEOUT,
@@ -101,7 +101,8 @@ class HullConfig:
     Attributes:
         voxel_size: voxel edge, metres.
         views: views to carve from; () = every view found in the graph.
-        qos_depth: history depth of the camera subscriptions and the cloud publisher.
+        qos_depth: history depth of the camera subscriptions and the cloud publisher,
+            and the most incomplete stamps the synchroniser buffers.
         box_size: edge of the carving cube, metres; 0 = from the latched mesh.
         wait_for_subscribers: subscriptions on the cloud topic to wait for before
             subscribing to the cameras.
@@ -110,7 +111,7 @@ class HullConfig:
 
     voxel_size: float = VOXEL_SIZE.default
     views: tuple[int, ...] = ()
-    qos_depth: int = QOS_DEPTH.default
+    qos_depth: int = HULL_QOS_DEPTH.default
     box_size: float = BOX_SIZE.default
     wait_for_subscribers: int = HULL_WAIT_FOR_SUBSCRIBERS.default
     wait_for_subscribers_timeout: float = WAIT_FOR_SUBSCRIBERS_TIMEOUT.default
@@ -417,7 +418,9 @@ class VisualHullNode(Node):
     def _subscribe(self) -> None:
         """The per-frame subscriptions: camera_info and silhouette of every view."""
         keys = [(view, kind) for view in self.views for kind in ('camera_info', 'silhouette')]
-        self._sync = ExactTimeSync(keys)
+        # As deep as the subscriptions' history: on a loaded machine the small camera_info
+        # messages run many frames ahead of the 1 MB images of their frame.
+        self._sync = ExactTimeSync(keys, max_pending=self.config.qos_depth)
         qos = qos_profile(FRAME, self.config.qos_depth)
         for view, kind in keys:
             msg_class, topic = ((CameraInfo, names.camera_info_topic(view)) if kind ==
