@@ -113,6 +113,7 @@ def test_newest_hands_the_newest_item_and_counts_the_replaced_ones():
     box.put(4)
     box.close()  # 4 was never taken: skipped
     assert box.replaced == 3 and box.take() is None
+    assert box.put(5) is True and box.replaced == 4 and box.take() is None  # closed: dropped
 
 
 def test_newest_wakes_a_waiting_worker_on_put_and_on_close():

@@ -131,8 +131,12 @@ class Newest(Generic[T]):
         self.replaced = 0
 
     def put(self, item: T) -> bool:
-        """Offer the newest item; True if it replaced one not taken yet."""
+        """Offer the newest item; True if it replaced one not taken yet (once closed,
+        every item is dropped and counted as replaced)."""
         with self._ready:
+            if self._closed:
+                self.replaced += 1
+                return True
             replaced = self._item is not None
             self.replaced += int(replaced)
             self._item = item
