@@ -35,6 +35,7 @@ setup(
             'info = mpi08_ros.cli.info:main',
             'make_demo_take = mpi08_ros.cli.make_demo_take:main',
             'preview = mpi08_ros.cli.preview:main',
+            'visual_hull = mpi08_ros.cli.visual_hull:main',
         ],
     },
 )
