@@ -1,13 +1,16 @@
-"""MATLAB v5/v7 files, checked before scipy.io reads them.
+"""MATLAB v5/v7 files, read here: numeric arrays and cell arrays, every size checked.
 
 scipy's reader trusts the sizes written in the file: fuzzing found a 477-byte
 crafted file that crashes it (segmentation fault), and dimensions or
 compressed data can make it allocate gigabytes. So every top-level variable is
-inflated here once (with a bound on the output), the element structure of the
-variables we read is walked and checked against the MAT-file format (array
+inflated here once (with a bound on the output), and the element structure of
+the variables we read is walked and checked against the MAT-file format (array
 flags, dimensions, name, then numeric data of exactly the declared size, or
-cells that are themselves well-formed matrices), and scipy is handed an
-uncompressed copy holding only those variables.
+cells that are themselves well-formed matrices). The same walk yields the
+values -- numpy views of the inflated bytes, as ``scipy.io.loadmat(...,
+squeeze_me=False)`` returns them (the array class's dtype, the declared
+dimensions, cells as object arrays) -- so scipy is not needed at all: importing
+scipy.io alone costs more than reading a take's eight silhouette files.
 """
 
 from __future__ import annotations
@@ -17,20 +20,31 @@ import struct
 import zlib
 from pathlib import Path
 
+import numpy as np
+
 from .errors import SilhouetteError
 
 try:  # ISA-L inflates 3-4x faster than zlib
     from isal.isal_zlib import decompressobj as _inflater
     from isal.isal_zlib import error as _InflateError
 except ImportError:  # pragma: no cover - isal is in requirements.txt
-    _inflater = zlib.decompressobj
-    _InflateError = zlib.error
+    _inflater = zlib.decompressobj  # type: ignore[assignment]
+    _InflateError = zlib.error  # type: ignore[assignment,misc]
 
 MI_INT8, MI_INT32, MI_UINT32, MI_MATRIX, MI_COMPRESSED = 1, 5, 6, 14, 15
 #: Numeric data types and their sizes in bytes.
 _NUMERIC_TYPES = {1: 1, 2: 1, 3: 2, 4: 2, 5: 4, 6: 4, 7: 4, 9: 8, 12: 8, 13: 8}
+#: Storage types (the data element's type) as numpy dtypes, without byte order.
+_STORAGE = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 9: 'f8', 12: 'i8',
+            13: 'u8'}
 MX_CELL = 1
-_NUMERIC_CLASSES = set(range(6, 16))  # double, single, int8 .. uint64
+#: Array classes (double, single, int8 .. uint64) as the numpy dtypes scipy returns them in.
+_CLASSES: dict[int, np.dtype] = {
+    number: np.dtype(name) for number, name in
+    ((6, 'f8'), (7, 'f4'), (8, 'i1'), (9, 'u1'), (10, 'i2'), (11, 'u2'), (12, 'i4'), (13, 'u4'),
+     (14, 'i8'), (15, 'u8'))}
+_NUMERIC_CLASSES = set(_CLASSES)
+_COMPLEX = 0x800
 _MAX_DEPTH = 8
 _HEADER = 128
 
@@ -57,8 +71,10 @@ def _element(buffer: bytes, position: int, end: int, endian: str):
     return first, start, stop, min(stop + (-second % 8), end)
 
 
-def _matrix(buffer: bytes, start: int, end: int, endian: str, depth: int = 0) -> None:
-    """Check one miMATRIX element's contents (numeric arrays and cells only)."""
+def _matrix(buffer: bytes, start: int, end: int, endian: str, depth: int = 0) -> np.ndarray:
+    """Check one miMATRIX element's contents (numeric arrays and cells only) and return
+    its value: a numeric array of the class's dtype (complex if complex), or an
+    object array of cells, both of the declared dimensions."""
     if depth > _MAX_DEPTH:
         raise _Malformed('cells nested too deep')
     kind, data, data_end, position = _element(buffer, start, end, endian)
@@ -79,20 +95,59 @@ def _matrix(buffer: bytes, start: int, end: int, endian: str, depth: int = 0) ->
     if matlab_class == MX_CELL:
         if count > (end - position) // 8:
             raise _Malformed(f'{count} cells declared in {end - position} bytes')
-        for _ in range(count):
+        cells = np.empty(count, dtype=object)
+        header = struct.Struct(endian + '6I2i4I')
+        for index in range(count):
             kind, data, data_end, position = _element(buffer, position, end, endian)
             if kind != MI_MATRIX:
                 raise _Malformed('a cell is not a matrix')
-            if data_end > data:  # an empty matrix element is an empty cell
-                _matrix(buffer, data, data_end, endian, depth + 1)
-        return
+            # An empty matrix element is an empty cell (scipy: a 0 x 0 double array).
+            value = _plain_vector(buffer, data, data_end, endian, header)
+            if value is None:
+                value = (_matrix(buffer, data, data_end, endian, depth + 1)
+                         if data_end > data else np.empty((0, 0)))
+            cells[index] = value
+        return cells.reshape(dims, order='F')
     if matlab_class not in _NUMERIC_CLASSES:
         raise _Malformed(f'MATLAB class {matlab_class} (only numbers and cells are read)')
-    for _ in range(2 if flags & 0x800 else 1):  # real part, and imaginary if complex
+    parts = []
+    for _ in range(2 if flags & _COMPLEX else 1):  # real part, and imaginary if complex
         kind, data, data_end, position = _element(buffer, position, end, endian)
         size = _NUMERIC_TYPES.get(kind)
         if size is None or (data_end - data) != count * size:
             raise _Malformed(f'numeric data of {data_end - data} bytes for {count} elements')
+        parts.append(np.frombuffer(buffer, dtype=endian + _STORAGE[kind], count=count,
+                                   offset=data))
+    dtype = _CLASSES[matlab_class]  # logical arrays too: uint8, as scipy returns them
+    values = parts[0] if parts[0].dtype == dtype else parts[0].astype(dtype)
+    if len(parts) == 2:
+        values = values + 1j * parts[1].astype(dtype)
+    return values.reshape(dims, order='F')
+
+
+def _plain_vector(buffer: bytes, start: int, end: int, endian: str,
+                  header: struct.Struct) -> np.ndarray | None:
+    """A cell's value read with one unpack where it has the common layout -- real
+    numbers, two dimensions, no name, data in a full element -- checked
+    as :func:`_matrix` checks it; None for anything else (read by :func:`_matrix`).
+    Saves most of the Python work of a take's thousands of cells."""
+    if end - start < header.size:
+        return None
+    (flags_kind, flags_size, flags, _, dims_kind, dims_size, rows, columns, name_kind,
+     name_size, kind, size) = header.unpack_from(buffer, start)
+    if (flags_kind, flags_size, dims_kind, dims_size, name_kind, name_size) != \
+            (MI_UINT32, 8, MI_INT32, 8, MI_INT8, 0) or flags & _COMPLEX:
+        return None
+    dtype: np.dtype | None = _CLASSES.get(flags & 0xFF)
+    item = _NUMERIC_TYPES.get(kind)
+    if dtype is None or item is None or rows < 0 or columns < 0 or \
+            size != rows * columns * item or start + header.size + size > end:
+        return None
+    values = np.frombuffer(buffer, dtype=endian + _STORAGE[kind], count=rows * columns,
+                           offset=start + header.size)
+    if values.dtype != dtype:
+        values = values.astype(dtype)
+    return values.reshape((rows, columns), order='F')
 
 
 def _variable_name(buffer: bytes, start: int, end: int, endian: str) -> str:
@@ -108,10 +163,12 @@ def _inflate(data: memoryview, budget: int, limit: int, path: Path, position: in
     inflater = _inflater()
     pieces = []
     total = 0
-    pending = data
+    pending: bytes | memoryview = data
     try:
         while True:
-            piece = inflater.decompress(pending, 1 << 20)
+            # As much as the budget allows in one call (one buffer, no join of pieces);
+            # one byte more tells an oversized variable.
+            piece = inflater.decompress(pending, budget - total + 1)
             total += len(piece)
             if total > budget:
                 raise SilhouetteError(path, f'compressed variables inflate to more than '
@@ -120,14 +177,17 @@ def _inflate(data: memoryview, budget: int, limit: int, path: Path, position: in
             pending = inflater.unconsumed_tail
             if inflater.eof or (not pending and not piece):
                 break
-    except (zlib.error, _InflateError) as exc:
+    except (zlib.error, _InflateError) as exc:  # type: ignore[misc]
         raise SilhouetteError(path, f'corrupt compressed data at byte {position}: {exc}') \
             from None
     return b''.join(pieces)
 
 
-def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> bytes:
-    """An uncompressed MAT v5 file holding the checked variables of ``wanted``.
+def read_variables(data: bytes, path: Path, wanted: set[str],
+                   max_inflated: int) -> dict[str, np.ndarray]:
+    """The checked variables of ``wanted`` found in a MAT v5 file's bytes, by name (as
+    ``scipy.io.loadmat(..., squeeze_me=False)`` returns them; numeric arrays are
+    read-only views of the file's inflated bytes).
 
     Raises:
         SilhouetteError: truncated, oversized or malformed content.
@@ -138,10 +198,9 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
     if endian is None:
         raise SilhouetteError(path, 'not a MATLAB v5 file (bad endian indicator)')
     view = memoryview(data)
-    out = [bytes(data[:_HEADER])]
     position = _HEADER
     budget = max_inflated
-    seen: set[str] = set()
+    variables: dict[str, np.ndarray] = {}
     while position < len(data):
         if len(data) - position < 8:
             raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
@@ -155,7 +214,8 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
             raise SilhouetteError(path, f'truncated .mat: element at byte {position} declares '
                                   f'{size} bytes, only {len(data) - start} follow')
         if kind == MI_COMPRESSED:
-            element = _inflate(view[start:start + size], budget, max_inflated, path, position)
+            element: bytes = _inflate(view[start:start + size], budget, max_inflated, path,
+                                      position)
             budget -= len(element)
             next_position = start + size
         else:
@@ -169,15 +229,11 @@ def prepare(data: bytes, path: Path, wanted: set[str], max_inflated: int) -> byt
             name = _variable_name(element, inner_start, inner_end, endian)
             if name not in wanted:
                 continue
-            if name in seen:
+            if name in variables:
                 raise _Malformed(f'variable {name} appears twice')
-            seen.add(name)
-            _matrix(element, inner_start, inner_end, endian)
+            variables[name] = _matrix(element, inner_start, inner_end, endian)
         except _Malformed as exc:
             raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
         except (struct.error, ValueError) as exc:
             raise SilhouetteError(path, f'malformed MATLAB data ({exc})') from None
-        length = inner_end - inner_start
-        out += [struct.pack(endian + 'II', MI_MATRIX, length),
-                memoryview(element)[inner_start:inner_end], bytes(-length % 8)]
-    return b''.join(out)
+    return variables

@@ -69,6 +69,60 @@ def fitting_layouts(stream: np.ndarray, total: int) -> list[str]:
     return [layout for layout, value in _sums(stream).items() if value == total]
 
 
+#: Bits of :func:`fitting_layouts_batch`'s result, one per layout.
+LAYOUT_BITS = {'A': 1, 'B': 2, 'C': 4}
+
+
+def fitting_layouts_batch(values: np.ndarray, offsets: np.ndarray, total: int) -> np.ndarray:
+    """:func:`fitting_layouts` of many frames at once, without a Python step per frame.
+
+    Args:
+        values: (V,) int64, the frames' streams one after the other.
+        offsets: (F + 1,) int64, frame f's stream is ``values[offsets[f]:offsets[f + 1]]``.
+        total: H*W.
+
+    Returns:
+        (F,) uint8, per frame the OR of :data:`LAYOUT_BITS` of the layouts that fit.
+    """
+    counts = np.diff(offsets)
+    fits = np.zeros(counts.size, dtype=np.uint8)
+    nonempty = np.flatnonzero(counts > 0)
+    if nonempty.size == 0:
+        return fits
+    starts = offsets[nonempty]
+    # reduceat over the starts of the non-empty frames reduces exactly each one's values.
+    valid = (np.ones(nonempty.size, dtype=bool) if values.min() >= 0 else
+             ~np.logical_or.reduceat(values < 0, starts))
+    sums = np.add.reduceat(values, starts)
+    first = values[starts]
+    bits = np.where(valid & (sums == total), LAYOUT_BITS['A'], 0).astype(np.uint8)
+    bits |= np.where(valid & ((first == 0) | (first == 1)) & (sums - first == total),
+                     LAYOUT_BITS['B'], 0).astype(np.uint8)
+    # Layout C needs an even count and only 0/1 or 0/255 values at even positions: test
+    # the frames that pass on their first and third values, rarely those of A or B files.
+    third = np.where(counts[nonempty] > 2, values[np.minimum(starts + 2, values.size - 1)], 0)
+    maybe = np.flatnonzero(valid & (counts[nonempty] % 2 == 0) & np.isin(first, (0, 1, 255)) &
+                           np.isin(third, (0, 1, 255)))
+    if maybe.size:
+        frames = nonempty[maybe]
+        sub_counts = counts[frames]
+        sub_offsets = np.zeros(frames.size + 1, dtype=np.int64)
+        np.cumsum(sub_counts, out=sub_offsets[1:])
+        picked = np.repeat(offsets[frames] - sub_offsets[:-1], sub_counts) + \
+            np.arange(sub_offsets[-1])
+        sub = values[picked]
+        sub_starts = sub_offsets[:-1]
+        odd = ((np.arange(sub.size) - np.repeat(sub_starts, sub_counts)) & 1).astype(bool)
+        c_sums = np.add.reduceat(np.where(odd, sub, 0), sub_starts)
+        even = ~odd
+        not_01 = np.logical_or.reduceat(even & (sub > 1), sub_starts)
+        not_0_255 = np.logical_or.reduceat(even & (sub != 0) & (sub != 255), sub_starts)
+        bits[maybe] |= np.where(~(not_01 & not_0_255) & (c_sums == total),
+                                LAYOUT_BITS['C'], 0).astype(np.uint8)
+    fits[nonempty] = bits
+    return fits
+
+
 def describe_sums(stream: np.ndarray, total: int, height: int, width: int) -> str:
     """Why no layout fits, in words, for error messages."""
     if stream.shape[0] == 0:

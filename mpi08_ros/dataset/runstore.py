@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from typing import IO
 
 import numpy as np
 
@@ -24,7 +25,7 @@ class RunStore:
         self._offsets = [0]  # in int32 elements
         self._resident: list[np.ndarray] | None = []
         self._resident_bytes = 0
-        self._file = None
+        self._file: IO[bytes] | None = None
 
     def __len__(self) -> int:
         return len(self._offsets) - 1
@@ -39,17 +40,35 @@ class RunStore:
         data = np.ascontiguousarray(stream, dtype=np.int32)
         self._offsets.append(self._offsets[-1] + data.size)
         if self._file is None:
+            assert self._resident is not None
             self._resident.append(data)
             self._resident_bytes += data.nbytes
             if self._resident_bytes > self._budget:
                 self._spill()
         else:
-            self._file.write(data.tobytes())
+            self._file.write(data.data)
+
+    def extend(self, values: np.ndarray, offsets: np.ndarray) -> None:
+        """Store many frames at once: frame k's stream is ``values[offsets[k]:offsets[k + 1]]``
+        (values must fit int32; ``offsets[0]`` is 0)."""
+        data = np.ascontiguousarray(values, dtype=np.int32)
+        base = self._offsets[-1]
+        bounds = offsets.tolist()
+        self._offsets.extend(base + bound for bound in bounds[1:])
+        if self._file is None:
+            assert self._resident is not None
+            self._resident.extend(data[a:b] for a, b in zip(bounds, bounds[1:]))
+            self._resident_bytes += data.nbytes
+            if self._resident_bytes > self._budget:
+                self._spill()
+        else:
+            self._file.write(data.data)
 
     def _spill(self) -> None:
         self._file = tempfile.TemporaryFile(prefix='mpi08_runs_')
-        for data in self._resident:
-            self._file.write(data.tobytes())
+        assert self._resident is not None
+        if self._resident:
+            self._file.write(np.concatenate(self._resident).data)
         self._resident = None
 
     def finish(self) -> None:
@@ -60,6 +79,7 @@ class RunStore:
     def get(self, frame: int) -> np.ndarray:
         """The int32 stream of one frame."""
         if self._file is None:
+            assert self._resident is not None
             return self._resident[frame]
         start, end = self._offsets[frame], self._offsets[frame + 1]
         data = os.pread(self._file.fileno(), (end - start) * 4, start * 4)

@@ -3,18 +3,22 @@
 A file holds one camera view of a whole take: ``frameHeight``, ``frameWidth``,
 ``nframes``, ``samplingRate`` and ``frameRLE``, a 1 x nframes cell array of
 run-length encoded masks (format description, section 1.4). MATLAB v5/v7 files
-are read with scipy.io, v7.3 (HDF5) files with h5py, and the ``.dat`` text twin
-(header values, then one line of runs per frame) with our text reader.
+are read and checked by :mod:`.matv5`, v7.3 (HDF5) files with h5py, and the ``.dat``
+text twin (header values, then one line of runs per frame) with our text reader.
 
 Only the runs are kept in memory (a few bytes per run); masks are decoded one
-frame at a time, on request.
+frame at a time, on request. Frames are checked and their layouts detected in
+batches, with numpy operations over a whole batch rather than a Python step per
+frame (a take's open cost counts in every conversion).
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -174,18 +178,7 @@ def _as_stream(cell, frame: int, path: Path, limit: int) -> np.ndarray:
 
 
 def _read_mat_v5(data: bytes, path: Path) -> dict:
-    import io
-
-    import scipy.io
-
-    checked = matv5.prepare(data, path, set(_FIELDS) | {'frameRLE'}, MAX_INFLATED_BYTES)
-    try:
-        contents = scipy.io.loadmat(io.BytesIO(checked), squeeze_me=False,
-                                    struct_as_record=True)
-    except Exception as exc:  # scipy raises many types for corrupt input; translate all
-        raise SilhouetteError(path, f'not a readable MATLAB file: {type(exc).__name__}: '
-                              f'{exc}') from None
-    return {key: value for key, value in contents.items() if not key.startswith('__')}
+    return matv5.read_variables(data, path, set(_FIELDS) | {'frameRLE'}, MAX_INFLATED_BYTES)
 
 
 def _hdf5_errors(path: Path, frame: int | None = None):
@@ -286,14 +279,59 @@ def _check_dataset(node, name: str, path: Path) -> None:
         raise SilhouetteError(path, f'{name} is a virtual dataset mapping other files (refused)')
 
 
-def _cell_streams(raw: dict, path: Path, height: int, width: int):
-    """(None, stream) for each frame of a frameRLE cell array, one at a time; cells
-    already in memory (scipy) are released as they are converted."""
+#: Frames checked together (bounds the temporary arrays to a few MB).
+BATCH_FRAMES = 512
+
+
+class _Batch(NamedTuple):
+    """Consecutive frames' streams: frame k's is ``values[offsets[k]:offsets[k + 1]]``;
+    ``lines`` are their line numbers in a .dat file (None elsewhere)."""
+
+    values: np.ndarray
+    offsets: np.ndarray
+    lines: list[int | None]
+
+
+def _pack(streams: list[np.ndarray], lines: list[int | None]) -> _Batch:
+    offsets = np.zeros(len(streams) + 1, dtype=np.int64)
+    np.cumsum([stream.size for stream in streams], out=offsets[1:])
+    values = (np.concatenate(streams).astype(np.int64, copy=False) if offsets[-1]
+              else np.zeros(0, dtype=np.int64))
+    return _Batch(values, offsets, lines)
+
+
+def _batched(frames) -> Iterator[_Batch]:
+    """Batches of (line, stream) pairs. A frame that fails to parse is raised only once
+    the frames before it were handed on, so the first bad frame is the one reported."""
+    streams: list[np.ndarray] = []
+    lines: list[int | None] = []
+    iterator = iter(frames)
+    while True:
+        try:
+            line, stream = next(iterator)
+        except StopIteration:
+            break
+        except SilhouetteError:
+            if streams:
+                yield _pack(streams, lines)
+            raise
+        streams.append(stream)
+        lines.append(line)
+        if len(streams) == BATCH_FRAMES:
+            yield _pack(streams, lines)
+            streams, lines = [], []
+    if streams:
+        yield _pack(streams, lines)
+
+
+def _cell_batches(raw: dict, path: Path, height: int, width: int) -> Iterator[_Batch]:
+    """Batches of a frameRLE cell array's frames; cells already in memory (v5) are
+    released as they are converted."""
     cells = raw.pop('frameRLE')
     limit = 2 * height * width + 2
     if isinstance(cells, _V73Cells):
-        for frame, cell in enumerate(cells):
-            yield None, _as_stream(cell, frame, path, limit)
+        yield from _batched((None, _as_stream(cell, frame, path, limit))
+                            for frame, cell in enumerate(cells))
         return
     array = np.asarray(cells)
     del cells
@@ -304,10 +342,39 @@ def _cell_streams(raw: dict, path: Path, height: int, width: int):
         raise SilhouetteError(path, f'frameRLE must be a 1 x nframes cell array, got shape '
                               f'{array.shape}')
     flat = array.reshape(-1)
-    for frame in range(flat.shape[0]):
-        stream = _as_stream(flat[frame], frame, path, limit)
-        flat[frame] = None  # the loaded cell is no longer needed
-        yield None, stream
+    for begin in range(0, flat.shape[0], BATCH_FRAMES):
+        end = min(begin + BATCH_FRAMES, flat.shape[0])
+        batch = _numeric_cells(list(flat[begin:end]), limit)
+        if batch is None:  # something to refuse: find and name the first bad frame
+            yield from _batched((None, _as_stream(flat[frame], frame, path, limit))
+                                for frame in range(begin, end))
+        else:
+            yield batch
+        flat[begin:end] = None  # the loaded cells are no longer needed
+
+
+def _numeric_cells(cells: list, limit: int) -> _Batch | None:
+    """The batch of cells that :func:`_as_stream` would all accept, at once; None if one
+    of them would be refused."""
+    kinds = set()
+    for cell in cells:
+        if not isinstance(cell, np.ndarray) or cell.size > limit:
+            return None
+        kinds.add(cell.dtype.kind)
+    if not kinds <= set('biuf') or ('f' in kinds and len(kinds) > 1):
+        return None  # refused cells, or ints beside floats: converted one by one
+    streams = [cell.reshape(-1) for cell in cells]
+    if 'f' not in kinds:
+        return _pack(streams, [None] * len(cells))
+    floats = np.concatenate(streams).astype(np.float64, copy=False) if streams else \
+        np.zeros(0)
+    with np.errstate(invalid='ignore'):  # NaN/inf are refused below, not warned about
+        whole = floats.astype(np.int64)
+    if not np.array_equal(whole, floats):  # NaN, infinities and fractions all differ
+        return None
+    offsets = np.zeros(len(cells) + 1, dtype=np.int64)
+    np.cumsum([stream.size for stream in streams], out=offsets[1:])
+    return _Batch(whole, offsets, [None] * len(cells))
 
 
 def _dat_lines(path: Path):
@@ -413,7 +480,6 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
     if view is None:
         name = parse_silhouette_name(path.name)
         view = name.view if name else None
-    streams = None
     if path.suffix.lower() == '.dat':
         lines = _dat_lines(path)
         raw, first = _parse_dat_header(lines, path)
@@ -444,49 +510,57 @@ def read_silhouettes(path: Path | str, *, layout: str = 'auto', order: str = 'co
         raise SilhouetteError(path, f'frameHeight x frameWidth = {height}x{width} exceeds the '
                               f'{MAX_PIXELS} pixel limit')
     if is_dat:
-        streams = _dat_streams(lines, first, path, 2 * height * width + 2)
+        batches = _batched(_dat_streams(lines, first, path, 2 * height * width + 2))
         count_what, count_unit = 'the file has', 'frame lines'
     else:
-        streams = _cell_streams(raw, path, height, width)
+        batches = _cell_batches(raw, path, height, width)
         count_what, count_unit = 'frameRLE has', 'cells'
-    result = _detect(path, view, height, width, rate, order, layout, streams)
+    result = _detect(path, view, height, width, rate, order, layout, batches)
     if result.num_frames != declared:
         raise SilhouetteError(path, f'nframes is {declared} but {count_what} {result.num_frames} '
                               f'{count_unit}')
     return result
 
 
-def _detect(path: Path, view: int | None, height: int, width: int, rate: float, order: str,
-            forced: str, streams) -> Silhouettes:
-    """Store each frame's runs and decide the layout from all of them.
+#: Layout bits (rle.LAYOUT_BITS) -> the preferred layout among them.
+_CHOICE = {bits: rle.choose_layout({name for name, bit in rle.LAYOUT_BITS.items() if bits & bit})
+           for bits in range(1, 8)}
 
-    ``streams`` yields (line number or None, stream) one frame at a time.
-    """
+
+def _detect(path: Path, view: int | None, height: int, width: int, rate: float, order: str,
+            forced: str, batches: Iterator[_Batch]) -> Silhouettes:
+    """Store each frame's runs and decide the layout from all of them."""
     total = height * width
     warnings: list[DatasetWarning] = []
-    fits: list[frozenset] = []
+    fits: list[np.ndarray] = []
     store = RunStore()
-    for frame, (line, stream) in enumerate(streams):
-        candidates = rle.fitting_layouts(stream, total)
+    done = 0
+    for batch in batches:
+        candidates = rle.fitting_layouts_batch(batch.values, batch.offsets, total)
         if forced != 'auto':
-            if forced not in candidates:
-                raise SilhouetteError(path, f'runs do not fit RLE layout {forced}: '
-                                      f'{rle.describe_sums(stream, total, height, width)}',
-                                      line=line, frame=frame)
-            candidates = [forced]
-        if not candidates:
-            raise SilhouetteError(path, 'no RLE layout fits: '
+            refused = np.flatnonzero((candidates & rle.LAYOUT_BITS[forced]) == 0)
+            problem = f'runs do not fit RLE layout {forced}'
+            candidates = np.full_like(candidates, rle.LAYOUT_BITS[forced])
+        else:
+            refused = np.flatnonzero(candidates == 0)
+            problem = 'no RLE layout fits'
+        if refused.size:
+            k = int(refused[0])
+            stream = batch.values[batch.offsets[k]:batch.offsets[k + 1]]
+            raise SilhouetteError(path, f'{problem}: '
                                   f'{rle.describe_sums(stream, total, height, width)}',
-                                  line=line, frame=frame)
-        fits.append(frozenset(candidates))
-        store.append(stream)
+                                  line=batch.lines[k], frame=done + k)
+        store.extend(batch.values, batch.offsets)
+        fits.append(candidates)
+        done += candidates.size
     store.finish()
-    common = frozenset.intersection(*fits) if fits else frozenset({'A'})
+    every = np.concatenate(fits) if fits else np.zeros(0, dtype=np.uint8)
+    common = int(np.bitwise_and.reduce(every)) if every.size else rle.LAYOUT_BITS['A']
     if common:
-        layout = rle.choose_layout(set(common))
-        layouts = (layout,) * len(fits)
+        layout = _CHOICE[common]
+        layouts = (layout,) * every.size
     else:
-        layouts = tuple(rle.choose_layout(set(candidates)) for candidates in fits)
+        layouts = tuple(_CHOICE[bits] for bits in every.tolist())
         counts = {name: layouts.count(name) for name in rle.LAYOUTS if name in layouts}
         layout = 'per-frame'
         warnings.append(DatasetWarning(

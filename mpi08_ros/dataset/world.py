@@ -10,6 +10,7 @@ Intrinsics (pixels) are unaffected by either choice.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,10 +62,27 @@ def decide_length_unit(extent: float, requested: str = 'auto') -> LengthUnit:
 
 
 def matrix_to_quaternion_wxyz(rotation: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix to a (w, x, y, z) unit quaternion with w >= 0."""
-    from scipy.spatial.transform import Rotation
+    """(3, 3) rotation matrix to a (w, x, y, z) unit quaternion with w >= 0.
 
-    x, y, z, w = Rotation.from_matrix(np.asarray(rotation, dtype=np.float64)).as_quat()
+    The matrix must be a rotation (orthonormal, det +1: the camera reader
+    orthonormalises). The method is scipy's ``Rotation.from_matrix`` (the largest of
+    the trace and the diagonal picks the stable formula), in numpy: importing
+    scipy.spatial.transform costs more than a whole short conversion.
+    """
+    m = np.asarray(rotation, dtype=np.float64)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    choice = int(np.argmax([m[0, 0], m[1, 1], m[2, 2], trace]))
+    if choice == 3:
+        xyzw = [m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1 + trace]
+    else:
+        i = choice
+        j, k = (i + 1) % 3, (i + 2) % 3
+        xyzw = [0.0, 0.0, 0.0, m[k, j] - m[j, k]]
+        xyzw[i] = 1 - trace + 2 * m[i, i]
+        xyzw[j] = m[j, i] + m[i, j]
+        xyzw[k] = m[k, i] + m[i, k]
+    norm = math.sqrt(sum(v * v for v in xyzw))
+    x, y, z, w = (float(v) / norm for v in xyzw)
     q = np.array([w, x, y, z])
     return q if w >= 0 else -q
 
