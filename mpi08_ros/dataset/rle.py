@@ -192,8 +192,10 @@ def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
     """Write foreground runs into a row-major H x W uint8 mask (255 = person).
 
     The pixels between the first and the last run are expanded with one
-    ``np.repeat``; for column-major runs only the columns they span are then
-    transposed into place, so the cost follows the person, not the image.
+    ``np.repeat``; for column-major runs only the box they span (the columns, and
+    the rows from the highest to the lowest run when no run crosses a column's end)
+    is expanded and transposed into place, so the cost follows the person, not the
+    image.
 
     Args:
         runs: foreground intervals in visiting order (sorted, disjoint).
@@ -216,10 +218,22 @@ def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
                                                    last - first)
         return out
     first_col, last_col = first // height, (last - 1) // height + 1
+    columns = last_col - first_col
+    starts, ends = runs.starts, runs.ends
+    start_cols, start_rows = np.divmod(starts, height)
+    last_cols, last_rows = np.divmod(ends - 1, height)
+    if np.array_equal(start_cols, last_cols):
+        # Every run lies within one column: expand and transpose only the rows between
+        # the highest and the lowest run (a person's box, not whole columns).
+        top, bottom = int(start_rows.min()), int(last_rows.max()) + 1
+        rows = bottom - top
+        local = (start_cols - first_col) * rows + (start_rows - top)
+        box = _alternating(local, local + (ends - starts), columns * rows)
+        out[top:bottom, first_col:last_col] = box.reshape(columns, rows).T
+        return out
     base = first_col * height
-    columns = _alternating(runs.starts - base, runs.ends - base,
-                           (last_col - first_col) * height).reshape(-1, height)
-    out[:, first_col:last_col] = columns.T
+    box = _alternating(starts - base, ends - base, columns * height)
+    out[:, first_col:last_col] = box.reshape(columns, height).T
     return out
 
 
