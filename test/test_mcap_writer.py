@@ -134,7 +134,7 @@ def log_time(i: int) -> int:
 
 def write_scenario(stream, *, compression: str, background: bool, chunk_crc: bool = True,
                    count: int = 600, buffers: list | None = None,
-                   make_writer=McapWriter) -> Expected:
+                   make_writer=McapWriter, deferred: bool = False) -> Expected:
     """Write the test scenario to ``stream`` through McapWriter; return what it was given."""
     writer = make_writer(stream, compression=compression, chunk_size=CHUNK,
                          background=background, chunk_crc=chunk_crc)
@@ -183,7 +183,13 @@ def write_scenario(stream, *, compression: str, background: bool, chunk_crc: boo
         data = payload(i, size)
         message = Sent(channel_of[i % 7], (i * 2_654_435_761) & 0xFFFF_FFFF, log_time(i),
                        log_time(i) + (17 if i % 5 else -5), data)
-        if i % 3 == 0:  # filled in place, in two steps, like convert's masks
+        if i % 3 == 0 and deferred:  # filled when its chunk is packed, as convert's masks
+
+            def fill(view, data=data):
+                view[:] = data
+            writer.defer(message.channel, message.log_time, message.publish_time, len(data),
+                         fill, message.sequence)
+        elif i % 3 == 0:  # filled in place, in two steps
             with writer.reserve(message.channel, message.log_time, message.publish_time,
                                 len(data), message.sequence) as view:
                 half = len(data) // 2
@@ -535,6 +541,24 @@ def test_chunk_buffers_are_recycled(tmp_path, background):
     assert len(regular) <= (7 if background else 2)
 
 
+@pytest.mark.parametrize('helping', ['never', 'always', 'when behind'])
+@pytest.mark.parametrize('compression', ['zstd', 'none'])
+def test_deferred_payloads_are_the_same_bytes(tmp_path, monkeypatch, compression, helping):
+    """Payloads filled when their chunk is packed -- by the writer thread, by the caller
+    (helping), or either -- give the same file as payloads filled in place."""
+    path = tmp_path / 'in_place.mcap'
+    with open(path, 'wb') as stream:
+        write_scenario(stream, compression=compression, background=True, count=300)
+    monkeypatch.setattr(mcap_writer, '_HELP_AFTER',
+                        {'never': 1 << 30, 'always': -1, 'when behind': 1}[helping])
+    deferred = tmp_path / 'deferred.mcap'
+    with open(deferred, 'wb') as stream:
+        expected = write_scenario(stream, compression=compression, background=True, count=300,
+                                  deferred=True)
+    assert deferred.read_bytes() == path.read_bytes()
+    check_structure(deferred.read_bytes(), expected, compression=compression)
+
+
 def test_without_chunk_crc(tmp_path):
     path = tmp_path / 'nocrc.mcap'
     with open(path, 'wb') as stream:
@@ -746,7 +770,8 @@ def _leave_last_byte(monkeypatch):
 def _crc(monkeypatch):
     original = mcap_writer.crc32
     apply = _nth(5, lambda value: value ^ 1)
-    monkeypatch.setattr(mcap_writer, 'crc32', lambda data: apply(original(data)))
+    monkeypatch.setattr(mcap_writer, 'crc32',
+                        lambda data, value=0: apply(original(data, value)))
 
 
 MUTATIONS = {

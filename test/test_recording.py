@@ -250,10 +250,10 @@ def test_a_failure_midway_leaves_no_file(small_dir, tmp_path, monkeypatch):
     out = tmp_path / 'fail.mcap'
     original = TakeStream.write_frame
 
-    def failing(self, index, stamp, write, reserve):
+    def failing(self, index, stamp, write, reserve, **kwargs):
         if index == 7:
             raise RuntimeError('injected failure')
-        return original(self, index, stamp, write, reserve)
+        return original(self, index, stamp, write, reserve, **kwargs)
     monkeypatch.setattr(TakeStream, 'write_frame', failing)
     with pytest.raises(RuntimeError, match='injected'):
         convert_take(take, out)

@@ -50,6 +50,9 @@ _ROTATION_IN_TRANSFORM = 24
 #: write(topic index, bytes) and reserve(topic index, length) -> buffer to fill.
 Write = Callable[[int, bytes], None]
 Reserve = Callable[[int, int], memoryview]
+#: defer(topic index, length, fill): a message whose bytes fill(buffer) writes later,
+#: possibly on another thread.
+Defer = Callable[[int, int, Callable[[memoryview], None]], None]
 
 
 def tf_available() -> bool:
@@ -232,10 +235,16 @@ class TakeStream:
                          reserve)
         return [(topic, data if isinstance(data, bytes) else bytes(data)) for topic, data in out]
 
-    def write_frame(self, index: int, loop_pass: int, write: Write, reserve: Reserve) -> None:
+    def write_frame(self, index: int, loop_pass: int, write: Write, reserve: Reserve, *,
+                    defer: Defer | None = None) -> None:
         """Emit frame ``index`` of pass ``loop_pass`` in order: small messages through
         ``write(topic, bytes)``, each silhouette into the buffer ``reserve(topic,
-        length)`` returns (e.g. space in an MCAP chunk), so 1 MB masks are written once."""
+        length)`` returns (e.g. space in an MCAP chunk), so 1 MB masks are written once.
+
+        With ``defer``, each silhouette is handed on as ``defer(topic, length, fill)``
+        instead: ``fill(buffer)`` decodes it into ``buffer`` when called, on any thread
+        (it reads only the immutable take and templates), so a writer can decode it
+        where it compresses it."""
         stamp_ns = self.stamp_ns(index, loop_pass)
         quaternions = self._quaternions[index].tolist()
         for imu, quaternion in zip(self._imus, quaternions):
@@ -250,7 +259,19 @@ class TakeStream:
         for view in self._views:
             view.info.set_stamp(stamp_ns)
             write(view.info_topic, view.info.to_bytes())
+            if defer is not None:
+                defer(view.image_topic, view.image.size, self._image_fill(view, index, stamp_ns))
+                continue
             with reserve(view.image_topic, view.image.size) as buffer:
-                pixels = view.image.fill(buffer, stamp_ns)
-                self.take.mask(view.view, index, out=pixels.reshape(view.height, view.width))
-                del pixels  # release the buffer before the memoryview is released
+                self._fill_image(buffer, view, index, stamp_ns)
+
+    def _image_fill(self, view: _ViewTopics, index: int,
+                    stamp_ns: int) -> Callable[[memoryview], None]:
+        return lambda buffer: self._fill_image(buffer, view, index, stamp_ns)
+
+    def _fill_image(self, buffer: memoryview, view: _ViewTopics, index: int,
+                    stamp_ns: int) -> None:
+        """The Image message of one view and frame, its mask decoded in place."""
+        pixels = view.image.fill(buffer, stamp_ns)
+        self.take.mask(view.view, index, out=pixels.reshape(view.height, view.width))
+        del pixels  # release the buffer before the memoryview is released

@@ -27,6 +27,9 @@ class ConvertOptions:
             2010-06-01T00:00:00Z, so conversions are deterministic).
         stream: naming and QoS of the topics (as the node offers them).
         chunk_crc, zstd_level, chunk_size, background: MCAP writer tuning.
+        decode_when_packing: decode each silhouette when its chunk is packed (by the
+            writer's thread, or this one when it is behind) rather than as the frame
+            is emitted; the same bytes either way.
     """
 
     start_frame: int = START_FRAME.default
@@ -38,6 +41,7 @@ class ConvertOptions:
     zstd_level: int = 1
     chunk_size: int = 4 << 20
     background: bool = True
+    decode_when_packing: bool = True
 
 
 def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = ConvertOptions(),
@@ -68,16 +72,26 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
         compression=options.compression, chunk_crc=options.chunk_crc,
         zstd_level=options.zstd_level, chunk_size=options.chunk_size,
         background=options.background, protect=take.inputs)
+    stamp = first
+
+    def write(topic: int, data: bytes) -> None:
+        recorder.write(topic, data, stamp)
+
+    def reserve(topic: int, length: int) -> memoryview:
+        return recorder.reserve(topic, length, stamp)
+
+    def defer(topic: int, length: int, fill: Callable[[memoryview], None]) -> None:
+        recorder.defer(topic, length, stamp, fill)
+
     try:
         for topic, data in stream.static_messages():
             recorder.write(topic, data, first)
         for done, index in enumerate(range(stream.start, stream.end + 1), 1):
-            stamp = stream.stamp_ns(index)
-            # Silhouettes are decoded straight into the MCAP chunk: written once.
-            stream.write_frame(
-                index, 0,
-                lambda topic, data, stamp=stamp: recorder.write(topic, data, stamp),
-                lambda topic, length, stamp=stamp: recorder.reserve(topic, length, stamp))
+            stamp = stream.stamp_ns(index)  # what write, reserve and defer record
+            # Silhouettes are decoded straight into the MCAP chunk (written once), when
+            # the chunk is packed: on the writer's thread, or this one when it is behind.
+            stream.write_frame(index, 0, write, reserve,
+                               defer=defer if options.decode_when_packing else None)
             if progress is not None:
                 progress(done)
         return recorder.finish()

@@ -4,10 +4,14 @@ Records are encoded with the ``mcap`` library's record classes, except the two
 on the hot path -- Message records and the Chunk record's header -- which are
 packed here straight into a preallocated, recycled chunk buffer; a caller can
 even reserve a message's payload in the chunk and fill it in place
-(:meth:`McapWriter.reserve`), so an image is written once. Finished chunks go to
-a single background thread that compresses them (zstd and lz4 release the
-GIL), checksums them (with ISA-L's crc32 where installed: about 15x faster than
-zlib's) and writes them in order, followed by their message indexes. The
+(:meth:`McapWriter.reserve`), so an image is written once -- or leave it to be
+filled when its chunk is packed (:meth:`McapWriter.defer`). Finished chunks go
+to a background thread that packs them -- runs the deferred fills, checksums
+them (with ISA-L's crc32 where installed: about 8x faster than zlib's) message
+by message while the bytes are in cache, compresses them (numpy, zstd and lz4
+release the GIL) -- and writes them in order, followed by their message indexes.
+When that thread falls behind, the caller packs the chunk it has just finished
+itself, so the two threads share the packing however costly it is. The
 summary section (schemas, channels, statistics, chunk/attachment/metadata
 indexes, summary offsets) and footer are written by :meth:`McapWriter.finish`.
 """
@@ -19,6 +23,7 @@ import struct
 import threading
 import zlib
 from collections import defaultdict
+from collections.abc import Callable
 from typing import IO
 
 import numpy as np
@@ -49,14 +54,22 @@ from ..options import COMPRESSION
 from .outputs import describe_write_error
 
 MAGIC = b'\x89MCAP0\r\n'
+#: Jobs waiting for the writer thread beyond which the caller packs its own chunks.
+_HELP_AFTER = 1
 _MESSAGE = struct.Struct('<BQHIQQ')  # opcode, record length, channel, sequence, log, publish
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 
 
-class _Chunk:
-    """A chunk being filled: a fixed-capacity buffer and its message index."""
+#: fill(payload): writes a deferred message's payload into the memoryview it is given.
+Fill = Callable[[memoryview], None]
 
-    __slots__ = ('data', 'size', 'start', 'end', 'count', 'indexes')
+
+class _Chunk:
+    """A chunk being filled: a fixed-capacity buffer, its message index, the payloads
+    still to fill, and once packed its compressed bytes and CRC."""
+
+    __slots__ = ('data', 'size', 'start', 'end', 'count', 'indexes', 'fills', 'lock',
+                 'packed')
 
     def __init__(self, data: bytearray) -> None:
         self.data = data
@@ -65,6 +78,9 @@ class _Chunk:
         self.end = 0
         self.count = 0
         self.indexes: dict[int, list[tuple[int, int]]] = defaultdict(list)
+        self.fills: list[tuple[int, int, Fill]] = []  # (payload offset, length, fill)
+        self.lock = threading.Lock()  # held by whichever thread packs the chunk
+        self.packed: tuple[bytes | memoryview, int] | None = None
 
 
 def zstd_parameters(level: int):
@@ -151,8 +167,9 @@ class McapWriter:
         self._thread: threading.Thread | None = None
         self._finished = False
         if background:
-            # One thread compresses (zstd and lz4 release the GIL) and writes in order;
-            # measured: a second compressor thread only adds contention on 2 cores.
+            # One thread packs and writes in order; the caller helps it pack when it
+            # falls behind (flush_chunk). Measured: a second packing thread of its own
+            # only adds contention on 2 cores.
             self._queue = queue.Queue(maxsize=4)  # bounds memory to a few chunks
             self._thread = threading.Thread(target=self._work, name='mcap-writer', daemon=True)
             self._thread.start()
@@ -215,15 +232,40 @@ class McapWriter:
             return _Chunk(bytearray(self._capacity))
 
     def _pack_chunk(self, chunk: _Chunk) -> tuple[bytes | memoryview, int]:
-        """(compressed records, CRC of the uncompressed records) of a chunk."""
+        """(compressed records, CRC of the uncompressed records) of a chunk, its deferred
+        payloads filled first, each checksummed right after it is written."""
+        crc, checked = 0, 0
+        with memoryview(chunk.data) as view:
+            for offset, length, fill in chunk.fills:
+                with view[offset:offset + length] as payload:
+                    fill(payload)
+                if self._chunk_crc:
+                    crc = crc32(view[checked:offset + length], crc)
+                    checked = offset + length
+            chunk.fills = []
+            if self._chunk_crc and checked < chunk.size:
+                crc = crc32(view[checked:chunk.size], crc)
         data = memoryview(chunk.data)[:chunk.size]
         if self._compress is None:
-            return data, crc32(data) if self._chunk_crc else 0
+            return data, crc
         with data:
-            return self._compress(data), crc32(data) if self._chunk_crc else 0
+            return self._compress(data), crc
+
+    def _pack(self, chunk: _Chunk, wait: bool = True) -> None:
+        """Pack ``chunk`` unless another thread has (or, without ``wait``, is doing it)."""
+        if not chunk.lock.acquire(blocking=wait):
+            return
+        try:
+            if chunk.packed is None:
+                chunk.packed = self._pack_chunk(chunk)
+        finally:
+            chunk.lock.release()
 
     def _write_chunk(self, chunk: _Chunk) -> None:
-        compressed, crc = self._pack_chunk(chunk)
+        self._pack(chunk)
+        assert chunk.packed is not None
+        compressed, crc = chunk.packed
+        chunk.packed = None
         self._write_packed_chunk(chunk, compressed, crc)
         del compressed
         if len(chunk.data) == self._capacity:
@@ -276,6 +318,21 @@ class McapWriter:
                 sequence: int = 0) -> memoryview:
         """Add a message of ``length`` bytes and return its payload, to be filled in
         place before the next call on this writer."""
+        position = self._allocate(channel_id, log_time, publish_time, length, sequence)
+        return memoryview(self._chunk.data)[position:position + length]
+
+    def defer(self, channel_id: int, log_time: int, publish_time: int, length: int,
+              fill: Fill, sequence: int = 0) -> None:
+        """Add a message of ``length`` bytes whose payload ``fill(payload)`` writes when
+        the chunk is packed, on whichever thread packs it (so ``fill`` must be
+        thread-safe and must not call this writer)."""
+        position = self._allocate(channel_id, log_time, publish_time, length, sequence)
+        self._chunk.fills.append((position, length, fill))
+
+    def _allocate(self, channel_id: int, log_time: int, publish_time: int, length: int,
+                  sequence: int) -> int:
+        """Append a message's record to the current chunk (a new one when it is full);
+        returns the payload's offset in the chunk buffer."""
         needed = _MESSAGE.size + length
         chunk = self._chunk
         if chunk.count and (chunk.size >= self._chunk_size or
@@ -289,8 +346,10 @@ class McapWriter:
                 chunk = self._chunk = self._new_chunk(needed)
             chunk.start = chunk.end = log_time
         else:
-            chunk.start = min(chunk.start, log_time)
-            chunk.end = max(chunk.end, log_time)
+            if log_time < chunk.start:
+                chunk.start = log_time
+            elif log_time > chunk.end:
+                chunk.end = log_time
         position = chunk.size
         chunk.indexes[channel_id].append((log_time, position))
         _MESSAGE.pack_into(chunk.data, position, Opcode.MESSAGE, _MESSAGE_FIXED + length,
@@ -299,12 +358,13 @@ class McapWriter:
         chunk.count += 1
         if self._message_count == 0:
             self._start = self._end = log_time
-        else:
-            self._start = min(self._start, log_time)
-            self._end = max(self._end, log_time)
+        elif log_time < self._start:
+            self._start = log_time
+        elif log_time > self._end:
+            self._end = log_time
         self._message_count += 1
         self._counts[channel_id] += 1
-        return memoryview(chunk.data)[position + _MESSAGE.size:chunk.size]
+        return position + _MESSAGE.size
 
     def add_message(self, channel_id: int, log_time: int, publish_time: int, data,
                     sequence: int = 0) -> None:
@@ -319,6 +379,10 @@ class McapWriter:
             return
         self._chunk = self._new_chunk(0)
         self._submit(lambda: self._write_chunk(chunk))
+        if self._queue is not None and self._queue.qsize() > _HELP_AFTER:
+            # The writer thread is behind: pack this chunk here, while it works on the
+            # older ones (it writes this one, in order, when it gets to it).
+            self._pack(chunk, wait=False)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         """A Metadata record (data section, indexed)."""

@@ -120,6 +120,13 @@ class TakeRecorder:
         return self._writer.reserve(self._channels[topic_index], log_time,
                                     log_time if publish_time is None else publish_time, length)
 
+    def defer(self, topic_index: int, length: int, log_time: int, fill,
+              publish_time: int | None = None) -> None:
+        """Record a message of ``length`` bytes that ``fill(buffer)`` writes when its
+        chunk is packed, possibly on the writer's thread (see :meth:`McapWriter.defer`)."""
+        self._writer.defer(self._channels[topic_index], log_time,
+                           log_time if publish_time is None else publish_time, length, fill)
+
     @property
     def message_count(self) -> int:
         """Messages recorded so far."""
