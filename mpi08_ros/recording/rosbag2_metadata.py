@@ -15,11 +15,18 @@ import yaml
 from ..mapping.topics import QosSpec
 
 BAG_METADATA_VERSION = 9
+#: libyaml's emitter where PyYAML was built with it: the same text, 6x faster than the
+#: pure-Python one (about 30 ms of every conversion).
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+
+def _dump(data) -> str:
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False, default_flow_style=False)
 
 
 def qos_profiles_yaml(qos: QosSpec) -> str:
     """The ``offered_qos_profiles`` channel metadata string (no trailing newline)."""
-    return yaml.safe_dump([qos.as_dict()], sort_keys=False, default_flow_style=False).rstrip('\n')
+    return _dump([qos.as_dict()]).rstrip('\n')
 
 
 @dataclass(frozen=True)
@@ -59,4 +66,4 @@ def bag_metadata_yaml(topics: list[TopicRecord], *, start_ns: int, end_ns: int,
         'custom_data': custom_data or None,
         'ros_distro': ros_distro,
     }
-    return yaml.safe_dump(metadata, sort_keys=False, default_flow_style=False)
+    return _dump(metadata)
