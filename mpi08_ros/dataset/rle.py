@@ -153,7 +153,9 @@ def foreground_runs(stream: np.ndarray, layout: str) -> Runs:
 
     The stream must fit the layout (see :func:`fitting_layouts`).
     """
-    stream = np.asarray(stream, dtype=np.int64)
+    stream = np.asarray(stream)
+    if stream.dtype.kind not in 'iu':
+        stream = stream.astype(np.int64)
     if layout == 'A':
         lengths = stream
         first_foreground = 1  # odd runs are the person
@@ -161,18 +163,25 @@ def foreground_runs(stream: np.ndarray, layout: str) -> Runs:
         lengths = stream[1:]
         first_foreground = 0 if stream[0] == 1 else 1
     elif layout == 'C':
-        lengths = stream[1::2]
+        lengths = stream[1::2].astype(np.int64)
         ends = np.cumsum(lengths)
         fg = stream[0::2] != 0
         return Runs(starts=(ends - lengths)[fg & (lengths > 0)], ends=ends[fg & (lengths > 0)])
     else:
         raise ValueError(f'unknown RLE layout {layout!r}')
-    ends = np.cumsum(lengths)
-    starts = ends - lengths
+    ends = np.cumsum(lengths, dtype=np.int64)
     pick = slice(first_foreground, None, 2)
-    starts, ends = starts[pick], ends[pick]
-    keep = ends > starts
+    picked = lengths[pick]
+    ends = ends[pick]
+    starts = ends - picked
+    if picked.all():  # no empty foreground run to drop (the usual case)
+        return Runs(starts=starts, ends=ends)
+    keep = picked > 0
     return Runs(starts=starts[keep], ends=ends[keep])
+
+
+#: 0, 255, 0, 255, ...: the values np.repeat expands (sliced, not rebuilt per mask).
+_ALTERNATING = np.tile(np.array([0, FOREGROUND], dtype=np.uint8), 1 << 12)
 
 
 def _alternating(starts: np.ndarray, ends: np.ndarray, span: int) -> np.ndarray:
@@ -182,8 +191,11 @@ def _alternating(starts: np.ndarray, ends: np.ndarray, span: int) -> np.ndarray:
     bounds[1:-1:2] = starts
     bounds[2:-1:2] = ends
     bounds[-1] = span
-    values = np.zeros(bounds.size - 1, dtype=np.uint8)
-    values[1::2] = FOREGROUND
+    if bounds.size - 1 <= _ALTERNATING.size:
+        values = _ALTERNATING[:bounds.size - 1]
+    else:
+        values = np.zeros(bounds.size - 1, dtype=np.uint8)
+        values[1::2] = FOREGROUND
     return np.repeat(values, np.diff(bounds))
 
 
@@ -209,7 +221,7 @@ def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
     if out is None:
         out = np.zeros((height, width), dtype=np.uint8)
     else:
-        out[...] = 0
+        out.fill(0)
     if runs.starts.size == 0:
         return out
     first, last = int(runs.starts[0]), int(runs.ends[-1])
@@ -222,7 +234,7 @@ def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
     starts, ends = runs.starts, runs.ends
     start_cols, start_rows = np.divmod(starts, height)
     last_cols, last_rows = np.divmod(ends - 1, height)
-    if np.array_equal(start_cols, last_cols):
+    if (start_cols == last_cols).all():
         # Every run lies within one column: expand and transpose only the rows between
         # the highest and the lowest run (a person's box, not whole columns).
         top, bottom = int(start_rows.min()), int(last_rows.max()) + 1
