@@ -51,8 +51,8 @@ def machine() -> list[str]:
             f'{getattr(mcap, "__version__", version("mcap"))}, zstandard {version("zstandard")}']
 
 
-def run_timed(args: list[str], env=None) -> tuple[float, int, str]:
-    """(seconds, peak RSS in MB, stdout) of a whole process."""
+def run_timed(args: list[str], env=None) -> tuple[float, int, str, float]:
+    """(seconds, peak RSS in MB, stdout, CPU seconds: user + system) of a whole process."""
     began = time.monotonic()
     process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     _, status, usage = os.wait4(process.pid, 0)
@@ -62,7 +62,7 @@ def run_timed(args: list[str], env=None) -> tuple[float, int, str]:
     process.returncode = os.waitstatus_to_exitcode(status)
     if process.returncode != 0:
         raise RuntimeError(f'{args[0]} failed: {err}')
-    return seconds, usage.ru_maxrss // 1024, out
+    return seconds, usage.ru_maxrss // 1024, out, usage.ru_utime + usage.ru_stime
 
 
 # --- 1. RLE decode ----------------------------------------------------------------------
@@ -130,10 +130,16 @@ def bench_zstd(take_dir: Path) -> list[str]:
     return rows
 
 
+#: Issue 11's goals for convert (8 views of 1004 x 1004, zstd, default options).
+GOAL_WHOLE_400 = 12.0   # x real time, whole process, 10 s (400-frame) take
+GOAL_MARGINAL = 20.0    # x real time, frames beyond the fixed cost
+
+
 def bench_convert(take_400: Path, take_2000: Path) -> tuple[list[str], dict]:
     tmp = Path(tempfile.mkdtemp(prefix='mpi08_bench_'))
     figures = {}
-    rows = ['2. offline convert, 8 views x 1004x1004, whole process, median of 3']
+    rows = ['2. offline convert, 8 views x 1004x1004, whole process, median of '
+            f'{RUNS} (runs interleaved)']
     cases = [
         ('naive baseline (400 frames)', take_400, 400,
          lambda out: [sys.executable, str(ROOT / 'bench' / 'naive_convert.py'), str(take_400),
@@ -146,26 +152,47 @@ def bench_convert(take_400: Path, take_2000: Path) -> tuple[list[str], dict]:
          lambda out: [str(BIN / 'convert'), str(take_400), '-o', str(out), '--quiet',
                       '--compression', 'lz4']),
     ]
-    for name, _, frames, command in cases:
-        out = tmp / 'out.mcap'
-        timings, rss = [], []
-        for _ in range(RUNS):
-            seconds, peak, _ = run_timed(command(out))
-            timings.append(seconds)
-            rss.append(peak)
-        seconds = statistics.median(timings)
+    timings: dict[str, list[tuple[float, int, float]]] = {name: [] for name, *_ in cases}
+    sizes = {}
+    for _ in range(RUNS):  # interleaved: a burst of load on a shared machine hits all cases
+        for name, _, _frames, command in cases:
+            out = tmp / 'out.mcap'
+            seconds, peak, _, cpu = run_timed(command(out))
+            timings[name].append((seconds, peak, cpu))
+            sizes[name] = out.stat().st_size
+            out.unlink()
+    for name, _, frames, _ in cases:
+        runs = timings[name]
+        seconds = statistics.median(t for t, _, _ in runs)
+        spread = max(t for t, _, _ in runs) - min(t for t, _, _ in runs)
         fps = frames / seconds
-        figures[name] = {'fps': fps, 'rss_mb': max(rss), 'bytes': out.stat().st_size}
-        rows.append(f'  {name:<30} {seconds:>6.2f} s  {fps:>6.0f} frames/s  '
-                    f'{fps / FPS:>5.1f}x real time  {out.stat().st_size / 1e6:>7.1f} MB  '
-                    f'peak RSS {max(rss)} MB')
-        out.unlink()
+        peak = max(p for _, p, _ in runs)
+        cpu = statistics.median(c for _, _, c in runs)
+        figures[name] = {'seconds': seconds, 'fps': fps, 'rss_mb': peak, 'bytes': sizes[name],
+                         'cpu': cpu}
+        rows.append(f'  {name:<30} {seconds:>6.2f} s (spread {spread:.2f}, CPU {cpu:.2f} s)  '
+                    f'{fps:>5.0f} frames/s  {fps / FPS:>5.1f}x real time  '
+                    f'{sizes[name] / 1e6:>6.1f} MB  peak RSS {peak} MB')
     ours, naive = figures['ours, zstd (400 frames)'], figures['naive baseline (400 frames)']
-    ratio = ours['fps'] / naive['fps']
-    rows.append(f'  ours / naive (400 frames, zstd): {ratio:.1f}x')
-    rows.append(f'  peak RSS 400 vs 2000 frames: {figures["ours, zstd (400 frames)"]["rss_mb"]} '
-                f'MB vs {figures["ours, zstd (2000 frames)"]["rss_mb"]} MB')
+    long = figures['ours, zstd (2000 frames)']
+    whole = ours['fps'] / FPS
+    marginal = (2000 - 400) / max(long['seconds'] - ours['seconds'], 1e-9) / FPS
+    fixed = ours['seconds'] - 400 / (marginal * FPS)
+    rows.append(f'  whole process, 10 s take (400 frames): {whole:.1f}x real time '
+                f'(goal {GOAL_WHOLE_400:g}x)')
+    rows.append(f'  marginal, (2000 - 400) frames / (t(2000) - t(400)): {marginal:.1f}x real '
+                f'time (goal {GOAL_MARGINAL:g}x); fixed cost t(400) - 400 frames at that rate: '
+                f'{fixed:.2f} s')
+    cpu_marginal = (long['cpu'] - ours['cpu']) / 1600 * 1e3
+    cpu_fixed = ours['cpu'] - 400 * cpu_marginal / 1e3
+    rows.append(f'  CPU per frame beyond the fixed cost: {cpu_marginal:.2f} ms (two cores at 20x '
+                f'real time allow at most 2.5 ms); fixed cost {cpu_fixed:.2f} s of CPU')
+    rows.append(f'  ours / naive (400 frames, zstd): {ours["fps"] / naive["fps"]:.1f}x')
+    rows.append(f'  peak RSS 400 vs 2000 frames: {ours["rss_mb"]} MB vs {long["rss_mb"]} MB')
     tmp.rmdir()
+    from bench.convert_stages import report
+
+    rows += report(take_400)
     return rows, figures
 
 
@@ -269,15 +296,20 @@ def bench_max_rate(take_dir: Path) -> list[str]:
 
 
 def main() -> None:
+    """All sections, or those named: ``python bench/bench.py [decode] [convert] [live]``."""
+    wanted = set(sys.argv[1:]) or {'decode', 'convert', 'live'}
     began = time.monotonic()
     lines = machine()
     take_400 = bench_take(400)
     take_2000 = bench_take(2000)
-    lines += bench_decode(take_400)
-    convert_rows, _ = bench_convert(take_400, take_2000)
-    lines += convert_rows + bench_zstd(take_400)
-    lines += bench_live(take_400)
-    lines += bench_max_rate(take_400)
+    if 'decode' in wanted:
+        lines += bench_decode(take_400)
+    if 'convert' in wanted:
+        convert_rows, _ = bench_convert(take_400, take_2000)
+        lines += convert_rows + bench_zstd(take_400)
+    if 'live' in wanted:
+        lines += bench_live(take_400)
+        lines += bench_max_rate(take_400)
     lines.append(f'(benchmark took {time.monotonic() - began:.0f} s)')
     print('\n'.join(lines))
 

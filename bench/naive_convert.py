@@ -15,7 +15,7 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 from rclpy.serialization import serialize_message
 
-from mpi08_ros import open_take
+from mpi08_ros import StreamOptions, open_take
 from mpi08_ros.mapping import messages, names
 from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
 from mpi08_ros.recording import schemas
@@ -30,6 +30,7 @@ def naive_mask(stream: np.ndarray, height: int, width: int) -> np.ndarray:
 
 def convert(take_dir: str, out: str) -> None:
     take = open_take(take_dir)
+    frame_ids = names.FrameIds.of(StreamOptions())
     with open(out, 'wb') as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library='naive')
@@ -43,17 +44,17 @@ def convert(take_dir: str, out: str) -> None:
             return channels[topic]
 
         for index in range(take.num_frames):
-            stamp_ns = frame_stamp_ns(DEFAULT_ORIGIN_NS, index, 0, take.fps)
+            stamp_ns = frame_stamp_ns(DEFAULT_ORIGIN_NS, index, take.fps)
             stamp = time_msg(stamp_ns)
             for s, sensor in enumerate(take.sensors.names):
                 msg = messages.imu_message(take.sensors.quaternions[index, s], stamp,
-                                           names.imu_frame_id(sensor))
+                                           frame_ids.imu(sensor))
                 writer.add_message(channel(names.absolute(names.imu_topic(sensor)),
                                            'sensor_msgs/msg/Imu'), stamp_ns,
                                    serialize_message(msg), stamp_ns)
             for view in take.views:
                 silhouettes = take.silhouettes[view]
-                frame_id = names.camera_frame_id(view)
+                frame_id = frame_ids.camera(view)
                 info = messages.camera_info_message(take.cameras[view], silhouettes.width,
                                                     silhouettes.height, stamp, frame_id)
                 writer.add_message(channel(names.absolute(names.camera_info_topic(view)),
