@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -222,12 +223,22 @@ def open_take(path: Path | str, options: TakeOptions | None = None, **changes: A
     warnings += _unplaced_sensors(sensors, mesh)
     cameras = {}
     silhouettes = {}
-    for view in usable:
-        cameras[view] = read_camera(files.projections[view], view=view)
-        warnings += cameras[view].warnings
-        silhouettes[view] = read_silhouettes(files.silhouettes[view], layout=options.rle_layout,
-                                             order=options.rle_order, view=view)
-        warnings += silhouettes[view].warnings
+    # The silhouette files are read two at a time (inflating and numpy release the GIL);
+    # results, warnings and the first error come in view order, as if read one by one.
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        reading = {view: pool.submit(read_silhouettes, files.silhouettes[view],
+                                     layout=options.rle_layout, order=options.rle_order,
+                                     view=view) for view in usable}
+        try:
+            for view in usable:
+                cameras[view] = read_camera(files.projections[view], view=view)
+                warnings += cameras[view].warnings
+                silhouettes[view] = reading[view].result()
+                warnings += silhouettes[view].warnings
+        except BaseException:
+            for future in reading.values():
+                future.cancel()
+            raise
 
     num_frames = _common_length(silhouettes, sensors, root, warnings)
     fps = options.fps or _frame_rate(silhouettes, root, warnings)
