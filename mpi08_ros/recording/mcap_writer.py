@@ -26,7 +26,6 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import IO
 
-import numpy as np
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -117,11 +116,15 @@ def _compressor(compression: str, zstd_level: int):
     return None  # 'none'
 
 
+_INDEX_HEAD = struct.Struct('<BQHI')  # opcode, record length, channel, entries length
+
+
 def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
-    """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once."""
-    entries = np.asarray(records, dtype='<u8').tobytes()
-    return struct.pack('<BQHI', Opcode.MESSAGE_INDEX, 2 + 4 + len(entries), channel_id,
-                       len(entries)) + entries
+    """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once
+    (struct is faster than numpy for the few entries a channel has in a chunk)."""
+    count = 2 * len(records)
+    return _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * count, channel_id, 8 * count) + \
+        struct.pack(f'<{count}Q', *[value for record in records for value in record])
 
 
 class McapWriter:
@@ -280,10 +283,15 @@ class McapWriter:
         start = self._write(head)
         self._write(compressed)
         chunk_length = self._offset - start
-        index_start = self._offset
+        index_start = position = self._offset
         offsets = {}
+        indexes = []
         for channel_id, records in chunk.indexes.items():
-            offsets[channel_id] = self._write(_message_index(channel_id, records))
+            index = _message_index(channel_id, records)
+            offsets[channel_id] = position
+            position += len(index)
+            indexes.append(index)
+        self._write(b''.join(indexes))
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=chunk.start, message_end_time=chunk.end,
             chunk_start_offset=start, chunk_length=chunk_length,
@@ -369,8 +377,11 @@ class McapWriter:
     def add_message(self, channel_id: int, log_time: int, publish_time: int, data,
                     sequence: int = 0) -> None:
         """Append a message to the current chunk."""
-        with self.reserve(channel_id, log_time, publish_time, len(data), sequence) as payload:
-            payload[:] = data
+        if not isinstance(data, (bytes, bytearray)):
+            data = memoryview(data).cast('B')  # its length in bytes, whatever its format
+        length = len(data)
+        position = self._allocate(channel_id, log_time, publish_time, length, sequence)
+        self._chunk.data[position:position + length] = data  # same length: a copy, no resize
 
     def flush_chunk(self) -> None:
         """Close the current chunk and hand it to the writer thread."""
