@@ -131,30 +131,33 @@ def per_frame_stages(take_dir: Path, repeats: int = 2) -> tuple[dict[str, float]
     return stages, total
 
 
-def threaded(take_dir: Path, repeats: int = 3) -> tuple[float, float, float]:
-    """(open_take CPU ms, best wall ms per frame, its process CPU ms per frame) of the
-    real conversion (background thread)."""
+def threaded(take_dir: Path, repeats: int = 3) -> tuple[float, dict[str, tuple[float, float]]]:
+    """(open_take CPU ms, variant -> (best wall ms per frame, its process CPU ms per
+    frame)) of the real conversion (background thread), silhouettes decoded as emitted
+    (the default) and when their chunk is packed, runs interleaved."""
     from mpi08_ros import open_take
-    from mpi08_ros.recording.convert import convert_take
+    from mpi08_ros.recording.convert import ConvertOptions, convert_take
 
     began = time.process_time()
     take = open_take(take_dir)
     opening = (time.process_time() - began) * 1e3
-    results = []
+    variants = {'decoded as emitted (default)': ConvertOptions(),
+                'decoded when packed': ConvertOptions(decode_when_packing=True)}
+    results: dict[str, list[tuple[float, float]]] = {name: [] for name in variants}
     with tempfile.TemporaryDirectory(prefix='mpi08_stages_') as tmp:
         for _ in range(repeats):
-            wall, cpu = time.perf_counter(), time.process_time()
-            convert_take(take, Path(tmp) / 'out.mcap')
-            results.append(((time.perf_counter() - wall) * 1e3 / take.num_frames,
-                            (time.process_time() - cpu) * 1e3 / take.num_frames))
-    wall, cpu = min(results)
-    return opening, wall, cpu
+            for name, options in variants.items():
+                wall, cpu = time.perf_counter(), time.process_time()
+                convert_take(take, Path(tmp) / 'out.mcap', options)
+                results[name].append(((time.perf_counter() - wall) * 1e3 / take.num_frames,
+                                      (time.process_time() - cpu) * 1e3 / take.num_frames))
+    return opening, {name: min(runs) for name, runs in results.items()}
 
 
 def report(take_dir: Path) -> list[str]:
     """The breakdown as printable lines."""
     imports = import_times(take_dir)
-    opening, wall, cpu = threaded(take_dir)
+    opening, variants = threaded(take_dir)
     stages, total = per_frame_stages(take_dir)
     from mpi08_ros import open_take
 
@@ -172,8 +175,9 @@ def report(take_dir: Path) -> list[str]:
             f'     per frame, one thread: {total:.2f} ms CPU in all']
     for name, value in sorted(stages.items(), key=lambda item: -item[1]):
         rows.append(f'       {name:<34} {value:6.3f} ms  {100 * value / total:4.0f}%')
-    rows.append(f'     per frame, threaded (as convert runs): {wall:.2f} ms wall '
-                f'({25.0 / wall:.1f}x real time), {cpu:.2f} ms CPU')
+    for name, (wall, cpu) in variants.items():
+        rows.append(f'     per frame, threaded, {name}: {wall:.2f} ms wall '
+                    f'({25.0 / wall:.1f}x real time), {cpu:.2f} ms CPU')
     return rows
 
 

@@ -266,3 +266,18 @@ def test_a_stale_partial_file_is_replaced(small_dir, tmp_path):
     convert_take(open_take(small_dir), out)
     assert not partial_path(out).exists()
     assert out.read_bytes()[:8] == b'\x89MCAP0\r\n'
+
+
+@pytest.mark.parametrize('background', [True, False])
+def test_decoding_when_packed_writes_the_same_bytes(small_dir, tmp_path, background):
+    """Silhouettes decoded as emitted or when their chunk is packed (on either thread),
+    with small chunks so that many are packed while frames are emitted: one file."""
+    take = open_take(small_dir)
+    files = []
+    for packed in (False, True):
+        out = tmp_path / str(packed) / 'out.mcap'
+        out.parent.mkdir()
+        convert_take(take, out, ConvertOptions(decode_when_packing=packed, chunk_size=1 << 14,
+                                               background=background))
+        files.append(out.read_bytes())
+    assert files[0] == files[1]

@@ -29,7 +29,11 @@ class ConvertOptions:
         chunk_crc, zstd_level, chunk_size, background: MCAP writer tuning.
         decode_when_packing: decode each silhouette when its chunk is packed (by the
             writer's thread, or this one when it is behind) rather than as the frame
-            is emitted; the same bytes either way.
+            is emitted; the same bytes either way. Off by default: the writer thread
+            would need the GIL back after every numpy step of a decode while this one
+            runs Python, where as emitted, this thread's numpy steps hand the GIL over
+            and the writer's long compress calls do not need it (``make bench``
+            prints both).
     """
 
     start_frame: int = START_FRAME.default
@@ -41,7 +45,7 @@ class ConvertOptions:
     zstd_level: int = 1
     chunk_size: int = 4 << 20
     background: bool = True
-    decode_when_packing: bool = True
+    decode_when_packing: bool = False
 
 
 def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = ConvertOptions(),
@@ -88,8 +92,8 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
             recorder.write(topic, data, first)
         for done, index in enumerate(range(stream.start, stream.end + 1), 1):
             stamp = stream.stamp_ns(index)  # what write, reserve and defer record
-            # Silhouettes are decoded straight into the MCAP chunk (written once), when
-            # the chunk is packed: on the writer's thread, or this one when it is behind.
+            # Silhouettes are decoded straight into the MCAP chunk (written once), as they
+            # are emitted, or with decode_when_packing when their chunk is packed.
             stream.write_frame(index, 0, write, reserve,
                                defer=defer if options.decode_when_packing else None)
             if progress is not None:
