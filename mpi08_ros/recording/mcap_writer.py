@@ -6,10 +6,11 @@ packed here straight into a preallocated, recycled chunk buffer; a caller can
 even reserve a message's payload in the chunk and fill it in place
 (:meth:`McapWriter.reserve`), so an image is written once -- or leave it to be
 filled when its chunk is packed (:meth:`McapWriter.defer`). Finished chunks go
-to a background thread that packs them -- runs the deferred fills, checksums
-them (with ISA-L's crc32 where installed: about 8x faster than zlib's) message
-by message while the bytes are in cache, compresses them (numpy, zstd and lz4
-release the GIL) -- and writes them in order, followed by their message indexes.
+to a background thread that packs them -- runs the deferred fills, finishes
+their CRC-32 (with ISA-L's crc32 where installed: about 8x faster than zlib's;
+extended message by message while the bytes are in cache, by the caller as it
+completes messages in place), compresses them (numpy, zstd and lz4 release the
+GIL) -- and writes them in order, followed by their message indexes.
 When that thread falls behind, the caller packs the chunk it has just finished
 itself, so the two threads share the packing however costly it is. The
 summary section (schemas, channels, statistics, chunk/attachment/metadata
@@ -68,11 +69,13 @@ class _Chunk:
     still to fill, and once packed its compressed bytes and CRC."""
 
     __slots__ = ('data', 'size', 'start', 'end', 'count', 'indexes', 'fills', 'lock',
-                 'packed')
+                 'packed', 'crc', 'checked')
 
     def __init__(self, data: bytearray) -> None:
         self.data = data
         self.size = 0
+        self.crc = 0  # CRC-32 of data[:checked], extended as messages complete
+        self.checked = 0
         self.start = 0
         self.end = 0
         self.count = 0
@@ -237,7 +240,7 @@ class McapWriter:
     def _pack_chunk(self, chunk: _Chunk) -> tuple[bytes | memoryview, int]:
         """(compressed records, CRC of the uncompressed records) of a chunk, its deferred
         payloads filled first, each checksummed right after it is written."""
-        crc, checked = 0, 0
+        crc, checked = chunk.crc, chunk.checked
         with memoryview(chunk.data) as view:
             for offset, length, fill in chunk.fills:
                 with view[offset:offset + length] as payload:
@@ -253,6 +256,16 @@ class McapWriter:
             return data, crc
         with data:
             return self._compress(data), crc
+
+    def _check(self, chunk: _Chunk) -> None:
+        """Extend the chunk's CRC over the messages completed since (every byte before
+        ``chunk.size``, unless a deferred payload is still to be filled): on the
+        caller's thread, while an image just filled in place is in this core's cache,
+        cheaper than a pass over the whole chunk when it is packed."""
+        if self._chunk_crc and not chunk.fills and chunk.checked < chunk.size:
+            with memoryview(chunk.data) as view:
+                chunk.crc = crc32(view[chunk.checked:chunk.size], chunk.crc)
+            chunk.checked = chunk.size
 
     def _pack(self, chunk: _Chunk, wait: bool = True) -> None:
         """Pack ``chunk`` unless another thread has (or, without ``wait``, is doing it)."""
@@ -343,6 +356,7 @@ class McapWriter:
         returns the payload's offset in the chunk buffer."""
         needed = _MESSAGE.size + length
         chunk = self._chunk
+        self._check(chunk)  # the previous message is complete (reserve's contract)
         if chunk.count and (chunk.size >= self._chunk_size or
                             chunk.size + needed > len(chunk.data)):
             self.flush_chunk()
@@ -388,6 +402,7 @@ class McapWriter:
         chunk = self._chunk
         if chunk.count == 0:
             return
+        self._check(chunk)
         self._chunk = self._new_chunk(0)
         self._submit(lambda: self._write_chunk(chunk))
         if self._queue is not None and self._queue.qsize() > _HELP_AFTER:
