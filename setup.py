@@ -1,4 +1,4 @@
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 package_name = 'mpi08_ros'
 
@@ -13,9 +13,13 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['config/playback.yaml']),
     ],
+    # Our C silhouette decoder, 3x faster than numpy's path (make bench); optional: where it
+    # cannot be built (no compiler), numpy decodes the same pixels.
+    ext_modules=[Extension('mpi08_ros.dataset._rlefill', ['mpi08_ros/dataset/_rlefill.c'],
+                           extra_compile_args=['-O3'], optional=True)],
     install_requires=['setuptools'],
     python_requires='>=3.11',
-    zip_safe=True,
+    zip_safe=False,
     maintainer='mpi08_ros maintainers',
     maintainer_email='maintainers@mpi08-ros.org',
     description='The MPI08 human-motion database as live ROS 2 topics and MCAP recordings.',

@@ -90,8 +90,8 @@ def per_frame_stages(take_dir: Path, repeats: int = 2) -> tuple[dict[str, float]
                 spent[label] += clock() - began
         setattr(owner, name, timed)
 
-    wrap(rle, 'fill_mask', 'decode: expand runs into the image')
-    wrap(rle, 'foreground_runs', 'decode: runs to intervals')
+    decoder = 'C extension' if rle._rlefill is not None else 'numpy'
+    wrap(rle, 'decode', f'decode: runs into the image ({decoder})')
     wrap(silhouettes_module.Silhouettes, 'stream', 'decode: fetch the runs')
     wrap(mcap_writer, 'crc32', 'chunk CRC-32')
     wrap(mcap_writer.McapWriter, '_write_packed_chunk', 'write chunk + message indexes')

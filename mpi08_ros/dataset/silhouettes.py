@@ -129,8 +129,8 @@ class Silhouettes:
             frame: 0-based frame index.
             out: optional (H, W) uint8 array to decode into.
         """
-        return rle.fill_mask(self.foreground_runs(frame), self.height, self.width,
-                             self.order, out)
+        return rle.decode(self.stream(frame), self.layouts[frame], self.height, self.width,
+                          self.order, out)
 
     def _check(self, frame: int) -> None:
         if not 0 <= frame < self.num_frames:
