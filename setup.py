@@ -6,7 +6,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
-    package_data={package_name: ['py.typed', 'playback/*.xml',
+    package_data={package_name: ['py.typed', 'dataset/_rlefill.pyi', 'playback/*.xml',
                                  'recording/vendored/share/*/msg/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),

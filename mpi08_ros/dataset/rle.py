@@ -24,7 +24,7 @@ from ..options import RLE_LAYOUTS, RLE_ORDERS
 try:  # our C decoder (optional, built by setup.py): 3x faster than numpy's path
     from . import _rlefill
 except ImportError:  # pragma: no cover - a pure-Python install decodes with numpy
-    _rlefill = None
+    _rlefill = None  # type: ignore[assignment]
 
 LAYOUTS = RLE_LAYOUTS
 ORDERS = RLE_ORDERS
@@ -75,7 +75,7 @@ def fitting_layouts(stream: np.ndarray, total: int) -> list[str]:
 
 
 #: Bits of :func:`fitting_layouts_batch`'s result, one per layout.
-LAYOUT_BITS = {'A': 1, 'B': 2, 'C': 4}
+LAYOUT_BITS: dict[str, int] = {'A': 1, 'B': 2, 'C': 4}
 
 
 def fitting_layouts_batch(values: np.ndarray, offsets: np.ndarray, total: int) -> np.ndarray:
