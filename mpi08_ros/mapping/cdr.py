@@ -103,7 +103,7 @@ def _first_alignment(slot_type) -> int:
     return 4  # strings and sequences start with a uint32
 
 
-def _flat(cls: type) -> tuple[str, int, tuple[str, ...]] | None:
+def _flat(cls: Any) -> tuple[str, int, tuple[str, ...]] | None:
     """(fmt, size, fields) if a type is only same-size primitives (Point, ColorRGBA)."""
     fields = tuple(cls.get_fields_and_field_types())
     types = cls.SLOT_TYPES
@@ -166,7 +166,8 @@ def _encoder(slot_type) -> Encoder:
     raise NotImplementedError(f'unsupported field type {slot_type!r}')
 
 
-def _plan(cls: type) -> list[tuple[str, Encoder, int]]:
+def _plan(cls: Any) -> list[tuple[str, Encoder, int]]:
+    # cls: a rosidl-generated message class (no type stubs: SLOT_TYPES and friends).
     plan = _PLANS.get(cls)
     if plan is None:
         plan = [(name, _encoder(slot_type), 0) for name, slot_type in
