@@ -1,17 +1,30 @@
-"""A subscriber process for the benchmark: receives topics, reports what arrived.
+"""A subscriber process for the benchmarks and tests: receives topics, reports what arrived.
 
-Usage: ``python bench/subscriber.py TAKE_DIR EXPECTED_FRAMES [TOPIC_SUBSTRING ...]``
-Subscribes (reliable, deep history) to every per-frame topic of the take whose
-name contains one of the substrings (default: all), prints a JSON line
-``{"ready": true, "subscriptions": N}``, exits when every topic has EXPECTED_FRAMES
-messages or after 10 s without traffic, and prints one JSON line: per-topic counts
-and the arrival times (time.time()) of the first topic.
+Usage: ``python bench/subscriber.py TAKE_DIR EXPECTED_FRAMES [TOPIC_SUBSTRING ...]
+[--slow SECONDS] [--depth N]``
+
+Subscribes (raw bytes, reliable, keep last ``--depth``) to every per-frame topic of
+the take whose name contains one of the substrings (default: all) and prints a JSON
+line ``{"ready": true, "subscriptions": N}``. It exits when every topic has
+EXPECTED_FRAMES distinct frames, after 10 s without traffic, or, with
+EXPECTED_FRAMES = 0 (a looping node), when a number arrives on stdin: the frames
+the node played, to wait for. When the first message arrives it prints
+``{"first": true}``. Its last line is a JSON report: per-topic ``counts``
+(messages) and ``lost`` (EXPECTED_FRAMES minus the distinct header stamps seen),
+and ``arrivals``, the arrival times (``time.time()``) of the first topic's
+messages.
+
+``--slow S`` sleeps S seconds in every callback: a subscriber that falls behind
+(its reader history, not the publisher's, takes the backlog).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import struct
 import sys
+import threading
 import time
 
 import rclpy
@@ -24,45 +37,94 @@ from mpi08_ros.mapping import names
 from mpi08_ros.mapping.stream import TakeStream
 from mpi08_ros.mapping.topics import FRAME
 
+#: Every per-frame message starts with a std_msgs/Header: after the 4-byte CDR
+#: encapsulation header come stamp.sec (int32) and stamp.nanosec (uint32).
+_STAMP = struct.Struct('<iI')
+IDLE_S = 10.0
+
+
+def _executor():
+    """rclpy's C++ events executor where this rclpy has it (much less overhead per
+    callback than the Python executors), else the single-threaded one."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:  # pragma: no cover - rclpy before 7.1
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
+def parser() -> argparse.ArgumentParser:
+    result = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    result.add_argument('take_dir')
+    result.add_argument('expected', type=int, help='frames to wait for (0: told on stdin)')
+    result.add_argument('topics', nargs='*', help='substrings of the topics to subscribe')
+    result.add_argument('--slow', type=float, default=0.0, help='seconds slept per callback')
+    result.add_argument('--depth', type=int, default=1000, help='reader history depth')
+    return result
+
 
 def main() -> None:
-    take_dir, expected = sys.argv[1], int(sys.argv[2])
-    wanted = sys.argv[3:]
-    take = open_take(take_dir)
+    args = parser().parse_args()
+    take = open_take(args.take_dir)
     stream = TakeStream(take)
     topics = [(names.absolute(t.name), t.msg_class) for t in stream.topics
               if t.role == FRAME and t.msg_class is not None and
-              (not wanted or any(w in t.name for w in wanted))]
+              (not args.topics or any(w in t.name for w in args.topics))]
     rclpy.init()
     node = Node('bench_subscriber')
     counts = {name: 0 for name, _ in topics}
+    stamps: dict[str, set[tuple[int, int]]] = {name: set() for name, _ in topics}
     arrivals: list[float] = []
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    expected = [args.expected]
+    traffic = [time.monotonic()]
+    done = threading.Event()
+    qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
+
+    def check_done() -> None:
+        if expected[0] and all(len(seen) >= expected[0] for seen in stamps.values()):
+            done.set()
 
     def callback(name: str):
-        def on_message(_data) -> None:
+        first = name == topics[0][0]
+        seen = stamps[name]
+
+        def on_message(data: bytes) -> None:
             counts[name] += 1
-            if name == topics[0][0]:
+            seen.add(_STAMP.unpack_from(data, 4))
+            traffic[0] = time.monotonic()
+            if first:
+                if not arrivals:  # the harness starts its clock (and stalls) from here
+                    print(json.dumps({'first': True}), flush=True)
                 arrivals.append(time.time())
+            if args.slow:
+                time.sleep(args.slow)
+            if expected[0] and len(seen) >= expected[0]:
+                check_done()
         return on_message
     for name, msg_class in topics:
         node.create_subscription(msg_class, name, callback(name), qos, raw=True)
+
+    if not args.expected:
+        def read_expected() -> None:
+            line = sys.stdin.readline()
+            expected[0] = int(line) if line.strip() else -1
+            if expected[0] < 0:
+                done.set()
+            check_done()
+        threading.Thread(target=read_expected, daemon=True).start()
+
     # The node's wait_for_subscribers counts subscriptions: say how many we hold.
     print(json.dumps({'ready': True, 'subscriptions': len(topics)}), flush=True)
-    executor = SingleThreadedExecutor()
+    executor = _executor()
     executor.add_node(node)
-    last_traffic = time.monotonic()
-    seen = 0
-    while True:
-        executor.spin_once(timeout_sec=0.05)
-        total = sum(counts.values())
-        if total != seen:
-            seen, last_traffic = total, time.monotonic()
-        if all(count >= expected for count in counts.values()):
+    while not done.is_set():
+        executor.spin_once(timeout_sec=0.1)
+        if expected[0] and time.monotonic() - traffic[0] > IDLE_S:
             break
-        if time.monotonic() - last_traffic > 10.0:
-            break
-    print(json.dumps({'counts': counts, 'arrivals': arrivals}), flush=True)
+    total = expected[0] if expected[0] > 0 else 0
+    lost = {name: max(total - len(seen), 0) for name, seen in stamps.items()}
+    print(json.dumps({'counts': dict(counts), 'lost': lost, 'arrivals': arrivals}), flush=True)
+    executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown()
 
