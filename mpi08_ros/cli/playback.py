@@ -81,11 +81,10 @@ def run(argv: list[str]) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    # The publish thread must get the GIL back within a fraction of a millisecond
-    # when its deadline comes, even while the prefetch thread decodes masks.
-    sys.setswitchinterval(0.0001)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node = None
+    executor = None
+    spinner = None
     try:
         try:
             node = PlaybackNode(stop=stop)
@@ -95,13 +94,21 @@ def run(argv: list[str]) -> int:
         except Mpi08Error as exc:
             logger.error(str(exc))
             return EXIT_ERROR
+        # Services and parameters are served by a thread that sleeps in rcl_wait until a
+        # request comes; the main thread only waits (signals interrupt that wait at once).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, name='executor', daemon=True)
+        spinner.start()
         node.start()
-        while not stop.is_set() and not node.done.is_set():
-            executor.spin_once(timeout_sec=0.05)
+        while not stop.is_set() and not node.done.wait(0.25):
+            pass
         return node.close()
     finally:
+        if executor is not None:
+            executor.shutdown()
+        if spinner is not None:
+            spinner.join()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

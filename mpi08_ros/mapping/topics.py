@@ -9,13 +9,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-#: Per-frame data (reliable, keep last ``qos_depth``).
+#: Per-frame data (reliable, keep last ``qos_depth``; images at most :data:`IMAGE_DEPTH`).
 FRAME = 'frame'
 #: Published once, kept for late subscribers (reliable, transient_local, depth 1).
 LATCHED = 'latched'
 #: ``/clock`` (best effort, depth 1, as rosbag2 publishes it).
 CLOCK = 'clock'
 ROLES = (FRAME, LATCHED, CLOCK)
+
+#: Per-frame messages of these types are large (a 1004 x 1004 mask is 1 MB) ...
+IMAGE_TYPES = frozenset({'sensor_msgs/msg/Image'})
+#: ... so their topics keep at most this many: a publisher's history holds up to depth x
+#: message size per topic for a subscriber that has not acknowledged them yet.
+IMAGE_DEPTH = 10
 
 #: RMW_DURATION_INFINITE as rosbag2 writes it.
 _INFINITE = {'sec': 9223372036, 'nsec': 854775807}
@@ -48,11 +54,13 @@ class QosSpec:
         }
 
 
-def qos_for(role: str, depth: int) -> QosSpec:
-    """The QoS a topic of ``role`` is published with (and re-offered by ros2 bag play);
-    ``depth`` is the per-frame topics' history depth."""
+def qos_for(role: str, depth: int, type_name: str = '') -> QosSpec:
+    """The QoS a topic of ``role`` and type ``type_name`` is published with (and
+    re-offered by ros2 bag play); ``depth`` is the per-frame topics' history depth
+    (``qos_depth``), capped at :data:`IMAGE_DEPTH` for images."""
     if role == FRAME:
-        return QosSpec('reliable', 'volatile', depth)
+        return QosSpec('reliable', 'volatile',
+                       min(depth, IMAGE_DEPTH) if type_name in IMAGE_TYPES else depth)
     if role == LATCHED:
         return QosSpec('reliable', 'transient_local', 1)
     if role == CLOCK:
@@ -82,3 +90,8 @@ class Topic:
         """A topic of an installed message class."""
         package = msg_class.__module__.split('.')[0]
         return cls(name, f'{package}/msg/{msg_class.__name__}', role, msg_class)
+
+
+def topic_qos(topic: Topic, depth: int) -> QosSpec:
+    """The QoS ``topic`` is published and recorded with (see :func:`qos_for`)."""
+    return qos_for(topic.role, depth, topic.type_name)

@@ -3,21 +3,23 @@
 Thin by design: the configuration is a :class:`PlaybackConfig` read from the node's
 parameters, the timing is the pure :class:`Scheduler`, the messages come serialised
 from :class:`TakeStream`, and recording goes through the shared :class:`TakeRecorder`.
-The node owns the threads: a prefetch worker that decodes frames ahead of their
-deadlines in the scheduler's play order, the playback thread that publishes on
-absolute monotonic deadlines (``threading.Event.wait``, not a ROS timer, so it
-neither stalls under ``use_sim_time`` nor drifts), and a recording thread off the
-publish path.
+The node owns two threads: the playback thread publishes on absolute monotonic
+deadlines (``threading.Event.wait``, not a ROS timer, so it neither stalls under
+``use_sim_time`` nor drifts) and, in the time left before the next deadline,
+decodes the next frames into recycled buffers (:mod:`.frames`); the recording
+thread packs, compresses and writes the MCAP file off the publish path.
 """
 
 from __future__ import annotations
 
+import ctypes
 import queue
 import threading
 import time
 import traceback
+from collections import deque
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -30,7 +32,6 @@ from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.publisher import Publisher
 from std_srvs.srv import Trigger
 
 from ..dataset import Take, open_take
@@ -42,15 +43,19 @@ from ..mapping.topics import CLOCK, FRAME
 from ..options import RATE, Option
 from ..recording.recorder import TakeRecorder, calibration_attachments, recorded_topics
 from .config import PARAMETERS, PlaybackConfig, config_from_values, config_values
-from .ros_qos import qos_profile
-from .scheduler import PlayItem, Scheduler
+from .frames import Frame, FramePool, SerializedPublisher
+from .ros_qos import topic_profile
+from .scheduler import Scheduler
 from .stats import PlaybackStats
 
 NODE_NAME = 'mpi08_playback'
 #: /clock keeps coming at this period while paused (as ros2 bag play --clock does).
 PAUSED_CLOCK_PERIOD_S = 0.1
 #: Frames decoded ahead of their deadlines.
-PREFETCH_FRAMES = 4
+DECODE_AHEAD = 3
+#: Frames the recorder may fall behind publishing before playback waits for it
+#: (8 MB each for 8 MPI08 views): what bounds the recording's memory.
+RECORD_BACKLOG = 8
 #: Longest wait at the end for reliable subscribers to acknowledge the last frames.
 ACK_TIMEOUT_S = 10.0
 _PARAMETER_TYPES = {
@@ -63,6 +68,15 @@ _PARAMETER_TYPES = {
 }
 
 
+def name_os_thread(name: str) -> None:
+    """Give the calling thread its OS name too (Python < 3.14 does not), so that
+    ``top -H``, ``/proc/PID/task/*/comm`` and profilers show playback and record."""
+    try:
+        ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME (Linux)
+    except (OSError, AttributeError):  # another OS: names are a convenience only
+        pass
+
+
 def parameter_descriptor(option: Option) -> ParameterDescriptor:
     """The ROS descriptor of an option: type, description, constraints, read-only."""
     descriptor = ParameterDescriptor(description=option.help,
@@ -70,10 +84,10 @@ def parameter_descriptor(option: Option) -> ParameterDescriptor:
                                      read_only=not option.dynamic)
     if option.choices:
         descriptor.additional_constraints = 'one of: ' + ', '.join(option.choices)
-    if option.kind == 'double' and option.minimum is not None:
+    if option.kind == 'double' and option.minimum is not None and option.maximum is not None:
         descriptor.floating_point_range = [FloatingPointRange(
             from_value=float(option.minimum), to_value=float(option.maximum))]
-    if option.kind == 'int' and option.minimum is not None:
+    if option.kind == 'int' and option.minimum is not None and option.maximum is not None:
         descriptor.integer_range = [IntegerRange(
             from_value=int(option.minimum), to_value=int(option.maximum), step=1)]
     return descriptor
@@ -124,9 +138,10 @@ class PlaybackNode(Node):
             resolve=self._resolve)
         self.start_frame, self.end_frame = self.stream.start, self.stream.end
         self.origin_ns = self.stream.origin_ns
-        self._topic_publishers: list[Publisher | None] = [
-            self.create_publisher(topic.msg_class, topic.name,
-                                  qos_profile(topic.role, self.config.stream.qos_depth))
+        self._topic_publishers: list[SerializedPublisher | None] = [
+            cast(SerializedPublisher, self.create_publisher(
+                topic.msg_class, topic.name, topic_profile(topic, self.config.stream.qos_depth),
+                publisher_class=SerializedPublisher))
             if topic.msg_class is not None else None for topic in self.stream.topics]
         unpublished = [t.name for t, p in zip(self.stream.topics, self._topic_publishers)
                        if p is None]
@@ -158,9 +173,13 @@ class PlaybackNode(Node):
         self._record_error: BaseException | None = None
         if self.config.record:
             self._start_recording(Path(self.config.record))
-        self._frames: queue.Queue = queue.Queue(maxsize=PREFETCH_FRAMES)
-        self._prefetch = threading.Thread(target=self._prefetch_frames, name='prefetch',
-                                          daemon=True)
+        # Frames in flight: decoded ahead, being published, and (recording) not yet written.
+        self._frame_users = 1 if self._recorder is None else 2
+        self._pool = FramePool(self.stream, DECODE_AHEAD + 1 + (
+            RECORD_BACKLOG if self._recorder is not None else 1))
+        self._ahead: deque[Frame | Mpi08Error] = deque()
+        self._order = self.scheduler.play_order()
+        self._decode_seconds = 0.0  # a decaying maximum of the time one frame takes
         self._player = threading.Thread(target=self._play, name='playback', daemon=True)
         self.get_logger().info(self._describe())
 
@@ -295,68 +314,74 @@ class PlaybackNode(Node):
             path, topics, metadata=as_metadata(self.stream.description()),
             attachments=calibration_attachments(self.take),
             attachment_time=self.stream.stamp_ns(self.start_frame),
-            compression=self.config.record_compression, protect=self.take.inputs)
-        self._record_queue = queue.Queue(maxsize=4096)
+            compression=self.config.record_compression, protect=self.take.inputs,
+            background=False)  # this node's record thread is the writer's only thread
+        # Frames are bounded by the frame pool; this bounds the single messages.
+        self._record_queue = queue.Queue(maxsize=1024)
         self._recording = threading.Thread(target=self._record_messages, name='record',
                                            daemon=True)
         self._recording.start()
 
     def _record_messages(self) -> None:
         assert self._record_queue is not None and self._recorder is not None
+        name_os_thread('record')
         while True:
             item = self._record_queue.get()
             if item is None:
                 return
-            if self._record_error is None:
-                try:
-                    self._recorder.write(*item)
-                except Exception as exc:  # recording was asked for: its failure stops playback
-                    self._record_error = exc
-                    self.get_logger().error(f'recording failed, stopping: {exc}')
-                    self._stop.set()
-                    self._wake.set()
+            if isinstance(item, Frame):
+                messages, log_time = item.messages, item.log_time
+            else:
+                topic, data, log_time = item
+                messages = [(topic, data)]
+            try:
+                if self._record_error is None:
+                    for topic, data in messages:
+                        self._recorder.write(topic, data, log_time, log_time)
+            except Exception as exc:  # recording was asked for: its failure stops playback
+                self._record_error = exc
+                detail = '' if isinstance(exc, Mpi08Error) else '\n' + traceback.format_exc()
+                self.get_logger().error(f'recording failed, stopping: {exc}{detail}')
+                self._stop.set()
+                self._wake.set()
+            finally:
+                if isinstance(item, Frame):
+                    self._pool.release(item)
 
     def _publish(self, topic: int, data: bytes) -> None:
+        """One message outside the frames (latched topics, the paused /clock)."""
         publisher = self._topic_publishers[topic]
         if publisher is not None:
-            publisher.publish(data)
+            publisher.publish_serialized(data)
         if self._record_queue is not None:
-            now = self.get_clock().now().nanoseconds
-            self._record_queue.put((topic, data, now, now))
+            self._record_queue.put((topic, data, self.get_clock().now().nanoseconds))
+
+    def _publish_frame(self, frame: Frame) -> None:
+        """Every message of a frame in order; then the frame goes to the recorder."""
+        if self._record_queue is not None:
+            frame.log_time = self.get_clock().now().nanoseconds
+        publishers = self._topic_publishers
+        for topic, data in frame.messages:
+            publisher = publishers[topic]
+            if publisher is not None:
+                publisher.publish_serialized(data)
+        if self._record_queue is not None:
+            self._record_queue.put(frame)  # the record thread releases it too
+        self._pool.release(frame)
 
     # --- the threads ----------------------------------------------------------------------
 
     def start(self) -> None:
-        """Start prefetching and playing."""
-        self._prefetch.start()
+        """Start playing."""
         self._player.start()
 
-    def _prefetch_frames(self) -> None:
-        """Decode and serialise frames ahead of their deadlines, in play order."""
-        clock = self.stream.clock_topic
-        try:
-            for item in self.scheduler.play_order():
-                messages = self.stream.frame_messages(item.index, item.loop_pass)
-                if clock is not None:
-                    stamp = self.stream.stamp_ns(item.index, item.loop_pass)
-                    messages.insert(0, (clock, self.stream.clock_message(stamp)))
-                while True:
-                    if self._stop.is_set():
-                        return
-                    try:
-                        self._frames.put((item, messages), timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-        except BaseException as exc:  # handed to the playback thread, which reports it
-            self._frames.put(exc)
-
     def _play(self) -> None:
+        name_os_thread('playback')
         try:
             for topic, data in self._static_messages:
                 self._publish(topic, data)
             self._wait_for_subscribers()
-            self._wait_for_prefetch()
+            self._decode_ahead(None)  # the first frames ready, so the start is not a burst
             with self._lock:  # the first frame is due now, not when the node was built
                 self.scheduler.restart_clock(time.monotonic())
             while not self._stop.is_set() and self._play_next():
@@ -369,10 +394,15 @@ class PlaybackNode(Node):
             self.get_logger().error('playback failed:\n' + traceback.format_exc())
             self.exit_code = 1
         finally:
+            while self._ahead:  # decoded, never published
+                entry = self._ahead.popleft()
+                if isinstance(entry, Frame):
+                    self._pool.discard(entry)
             self.done.set()
 
     def _play_next(self) -> bool:
-        """Publish the next frame when it is due (or wait a little); False when done."""
+        """Publish the next frame when it is due (or decode ahead, or wait a little);
+        False when done."""
         with self._lock:
             if self.scheduler.finished:
                 return False
@@ -382,6 +412,9 @@ class PlaybackNode(Node):
         if not stepping:
             remaining = PAUSED_CLOCK_PERIOD_S if due is None else due - time.monotonic()
             if remaining > 0:
+                self._decode_ahead(due)
+                remaining = PAUSED_CLOCK_PERIOD_S if due is None else due - time.monotonic()
+            if remaining > 0:
                 if paused:
                     self._publish_paused_clock()
                 self._wake.wait(remaining)
@@ -390,20 +423,58 @@ class PlaybackNode(Node):
         frame = self._next_frame()
         if frame is None:
             return False
-        item, messages = frame
         began = time.monotonic()
-        for topic, data in messages:
-            self._publish(topic, data)
+        count = frame.item.count
+        self._publish_frame(frame)
         with self._lock:
             self.stats.record(began if due is None else due, began,
                               continuous=not (stepping or self._interrupted))
             self._interrupted = stepping
-            assert item.count == self.scheduler.played, 'prefetch out of step with the scheduler'
+            assert count == self.scheduler.played, 'decoded frames out of step with the scheduler'
             self.scheduler.frame_done()
             if stepping:
                 self._step_pending = False
                 self._stepped.notify_all()
         return True
+
+    def _decode_ahead(self, due: float | None) -> None:
+        """Decode the next frames while there is time before ``due`` (monotonic; None:
+        no deadline, e.g. paused)."""
+        while len(self._ahead) < DECODE_AHEAD and not self._stop.is_set():
+            if self._ahead and not isinstance(self._ahead[-1], Frame):
+                return  # a frame that cannot be decoded: raised when it is due
+            if due is not None and time.monotonic() + 1.25 * self._decode_seconds + 2e-4 > due:
+                return
+            if not self._decode_next():
+                return
+
+    def _decode_next(self) -> bool:
+        """Decode the next frame of the play order onto ``_ahead``; False at the end."""
+        item = next(self._order, None)
+        if item is None:
+            return False
+        began = time.monotonic()
+        try:
+            frame = self._pool.decode(item, self._frame_users, self._stop)
+        except Mpi08Error as exc:  # the frames before it are still published
+            self._ahead.append(exc)
+            return False
+        if frame is None:  # stopped while the recorder held every frame
+            return False
+        self._decode_seconds = max(time.monotonic() - began, 0.9 * self._decode_seconds)
+        self._ahead.append(frame)
+        return True
+
+    def _next_frame(self) -> Frame | None:
+        """The next frame in play order (decoded now if it is not yet); None if stopped."""
+        if not self._ahead:
+            self._decode_next()
+        if not self._ahead:
+            return None
+        entry = self._ahead.popleft()
+        if not isinstance(entry, Frame):
+            raise entry
+        return entry
 
     def _publish_paused_clock(self) -> None:
         """While paused, /clock keeps coming with the frozen dataset time (10 Hz)."""
@@ -416,23 +487,6 @@ class PlaybackNode(Node):
             seconds = self.scheduler.data_time(now)
         stamp = self.stream.stamp_ns(self.start_frame) + round(seconds * 1e9)
         self._publish(clock, self.stream.clock_message(stamp))
-
-    def _wait_for_prefetch(self) -> None:
-        # Start the clock with the first frames decoded, so the start is not a burst.
-        while (not self._stop.is_set() and self._prefetch.is_alive() and
-               not self._frames.full()):
-            time.sleep(0.002)
-
-    def _next_frame(self) -> tuple[PlayItem, list[tuple[int, bytes]]] | None:
-        while not self._stop.is_set():
-            try:
-                item = self._frames.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if isinstance(item, BaseException):
-                raise item
-            return item
-        return None
 
     def matched_subscriptions(self) -> int:
         """Subscriptions matched by the publishers of the per-frame topics, summed."""
@@ -481,9 +535,8 @@ class PlaybackNode(Node):
         self._closed = True
         self._stop.set()
         self._wake.set()
-        for thread in (self._player, self._prefetch):
-            if thread.is_alive():
-                thread.join()
+        if self._player.is_alive():
+            self._player.join()
         self.get_logger().info(self.stats.summary(self.take.fps * self.scheduler.rate))
         if self._recorder is not None and self._record_queue is not None:
             self._record_queue.put(None)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..mapping.topics import QosSpec, qos_for
+from ..mapping.topics import QosSpec, Topic, qos_for, topic_qos
 
 
 def to_rclpy(spec: QosSpec) -> QoSProfile:
@@ -20,3 +20,8 @@ def to_rclpy(spec: QosSpec) -> QoSProfile:
 def qos_profile(role: str, depth: int) -> QoSProfile:
     """The rclpy QoS a topic of ``role`` is published with (see ``qos_for``)."""
     return to_rclpy(qos_for(role, depth))
+
+
+def topic_profile(topic: Topic, depth: int) -> QoSProfile:
+    """The rclpy QoS ``topic`` is published with (see ``topic_qos``)."""
+    return to_rclpy(topic_qos(topic, depth))

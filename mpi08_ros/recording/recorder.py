@@ -16,7 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..dataset import Take
 from ..errors import OutputError
-from ..mapping.topics import QosSpec, Topic, qos_for
+from ..mapping.topics import QosSpec, Topic, topic_qos
 from . import schemas
 from .mcap_writer import McapWriter
 from .outputs import check_output, open_partial, partial_path, publish_partial, remove_partial
@@ -50,7 +50,7 @@ def calibration_attachments(take: Take) -> list[tuple[str, bytes]]:
 
 def recorded_topics(topics: list[Topic], names: list[str], depth: int) -> list[RecordedTopic]:
     """Channels for a stream's topics under their resolved names."""
-    return [RecordedTopic(name, topic.type_name, qos_for(topic.role, depth))
+    return [RecordedTopic(name, topic.type_name, topic_qos(topic, depth))
             for topic, name in zip(topics, names)]
 
 

@@ -1,0 +1,161 @@
+"""Decoded frames in recycled buffers, and a publisher that sends them without a copy.
+
+A frame of 8 MPI08 views holds 8 MB of masks. Decoding each mask into a fresh
+1 MB buffer and copying it into ``bytes`` for rclpy (as
+:meth:`TakeStream.frame_messages` does) costs an allocation, a copy and ~250 page
+faults per image: more CPU than decoding it. Here each image is decoded straight
+into a buffer of a :class:`Frame` that is reused once the frame has been published
+(and recorded), and :class:`SerializedPublisher` hands that buffer to rclpy as it is.
+The pool has a fixed number of frames, so the memory of frames in flight (decoded
+ahead, being published, waiting for the recorder) is bounded in bytes.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from rclpy.publisher import Publisher
+
+from ..mapping.stream import TakeStream
+from .scheduler import PlayItem
+
+#: (topic index, serialised message): bytes, or a frame's recycled bytearray.
+Message = tuple[int, 'bytes | bytearray']
+
+
+class Frame:
+    """One decoded frame: its messages in publish order and the buffers behind them.
+
+    Attributes:
+        item: which frame of the play order it is.
+        messages: (topic index, CDR bytes) in publish order; images are bytearrays
+            owned by the frame, valid until it is released.
+        log_time: when publishing began (ns, the node's clock): the recording's log time.
+    """
+
+    __slots__ = ('item', 'messages', 'log_time', '_buffers', '_users')
+
+    def __init__(self) -> None:
+        self.item = PlayItem(0, 0, 0)
+        self.messages: list[Message] = []
+        self.log_time = 0
+        self._buffers: dict[int, bytearray] = {}
+        self._users = 0
+
+
+class FramePool:
+    """At most ``capacity`` decoded frames; a frame is reused once every user released it.
+
+    Args:
+        stream: the take's stream (its :meth:`~TakeStream.write_frame` fills a frame).
+        capacity: frames that may exist at once (decoded ahead + publishing + recording).
+    """
+
+    def __init__(self, stream: TakeStream, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError('capacity must be >= 1')
+        self.stream = stream
+        self.capacity = capacity
+        self._free: list[Frame] = []
+        self._created = 0
+        self._available = threading.Condition()
+
+    @property
+    def in_use(self) -> int:
+        """Frames acquired and not yet released by all their users."""
+        with self._available:
+            return self._created - len(self._free)
+
+    def decode(self, item: PlayItem, users: int = 1,
+               stop: threading.Event | None = None) -> Frame | None:
+        """Frame ``item`` decoded into a free frame, held by ``users`` (each calls
+        :meth:`release`); waits while all ``capacity`` frames are in use. None if
+        ``stop`` was set while waiting.
+
+        Raises:
+            DatasetError: the frame cannot be decoded.
+        """
+        frame = self._acquire(stop)
+        if frame is None:
+            return None
+        try:
+            self._fill(frame, item)
+        except BaseException:
+            self.discard(frame)
+            raise
+        frame._users = users
+        return frame
+
+    def release(self, frame: Frame) -> None:
+        """One user is done with ``frame`` (published it, or recorded it)."""
+        with self._available:
+            frame._users -= 1
+            if frame._users == 0:
+                frame.messages = []
+                self._free.append(frame)  # LIFO: the most recently used buffers are warm
+                self._available.notify()
+
+    def discard(self, frame: Frame) -> None:
+        """Give back a frame that none of its users will see (never published)."""
+        with self._available:
+            frame._users = 1
+        self.release(frame)
+
+    def _acquire(self, stop: threading.Event | None) -> Frame | None:
+        with self._available:
+            while not self._free and self._created >= self.capacity:
+                if stop is not None and stop.is_set():
+                    return None
+                self._available.wait(0.1)
+            if self._free:
+                return self._free.pop()
+            self._created += 1
+        return Frame()
+
+    def _fill(self, frame: Frame, item: PlayItem) -> None:
+        frame.item = item
+        messages: list[Message] = []
+        buffers = frame._buffers
+        stream = self.stream
+        if stream.clock_topic is not None:
+            messages.append((stream.clock_topic, stream.clock_message(
+                stream.stamp_ns(item.index, item.loop_pass))))
+
+        def reserve(topic: int, length: int) -> memoryview:
+            buffer = buffers.get(topic)
+            if buffer is None or len(buffer) != length:
+                buffer = buffers[topic] = bytearray(length)
+            messages.append((topic, buffer))
+            return memoryview(buffer)
+
+        stream.write_frame(item.index, item.loop_pass,
+                           lambda topic, data: messages.append((topic, data)), reserve)
+        frame.messages = messages
+
+
+class SerializedPublisher(Publisher):
+    """rclpy's Publisher (made by ``Node.create_publisher(..., publisher_class=...)``)
+    that also publishes an already serialised message held in a bytearray.
+
+    ``Publisher.publish`` takes ``bytes`` only, which would cost a 1 MB copy (and its
+    page faults) per image; rclpy's binding takes bytes-like data as it is.
+    """
+
+    def __init__(self, publisher_impl: Any, *args: Any, **kwargs: Any) -> None:
+        super().__init__(publisher_impl, *args, **kwargs)
+        self._impl = publisher_impl
+        self._takes_bytearray = True
+
+    def publish_serialized(self, data: bytes | bytearray) -> None:
+        """Publish CDR bytes (with their 4-byte encapsulation header)."""
+        with self.handle:
+            if self._takes_bytearray or isinstance(data, bytes):
+                try:
+                    self._impl.publish_raw(data)
+                    return
+                except TypeError:  # a binding that takes bytes only: copy from now on
+                    if isinstance(data, bytes):
+                        raise
+                    self._takes_bytearray = False
+            self._impl.publish_raw(bytes(data))
