@@ -107,6 +107,7 @@ class Run:
     subscriber: dict | None = None
     rss_peak_mb: float = 0.0
     window: tuple[float, float] | None = None
+    subscriber_samples: list[tuple[float, float]] = field(default_factory=list)
 
     @property
     def fps(self) -> float:
@@ -148,6 +149,14 @@ class Run:
         for tid, (name, cpu) in last.items():
             out[group_of(name, tid, pid)] += 100 * (cpu - start.get(tid, (name, 0.0))[1]) / seconds
         return dict(sorted(out.items(), key=lambda item: -item[1]))
+
+    def subscriber_cpu_percent(self) -> float:
+        """The subscriber process's CPU in % of one core while frames flowed."""
+        inside = [(t, c) for t, c in self.subscriber_samples
+                  if self.window is None or self.window[0] <= t <= self.window[1]]
+        if len(inside) < 2:
+            return float('nan')
+        return 100 * (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
 
     def sub_fps(self) -> float:
         arrivals = (self.subscriber or {}).get('arrivals', [])
@@ -245,6 +254,7 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
         args += ['-p', f'{name}:={value}']
     log_path = Path(os.environ.get('TMPDIR', '/tmp')) / f'mpi08_bench_node_{os.getpid()}.log'
     samples: list[Sample] = []
+    subscriber_samples: list[tuple[float, float]] = []
     with open(log_path, 'w+') as log_file:
         node = subprocess.Popen(args, stdout=log_file, stderr=subprocess.STDOUT,
                                 env={**env, **extra})
@@ -259,6 +269,9 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
                     break
                 sample = Sample(time.time(), rss_mb(node.pid), thread_times(node.pid))
                 samples.append(sample)
+                if subscriber is not None:
+                    subscriber_samples.append((sample.time, sum(
+                        cpu for _, cpu in thread_times(subscriber.process.pid).values())))
                 if on_sample is not None:
                     on_sample(sample)
                 if began is None and (subscriber.first.is_set() if subscriber is not None
@@ -298,6 +311,7 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
     passes = [{'pass': int(m[1]), 'frames': int(m[2]), 'fps': float(m[3]), 'p50': float(m[4]),
                'p99': float(m[5]), 'max': float(m[6])} for m in PASS.finditer(log)]
     run = Run(log=log, summary=summary, passes=passes, samples=samples,
+              subscriber_samples=subscriber_samples,
               rss_peak_mb=usage.ru_maxrss / 1024 if usage is not None else 0.0)
     if subscriber is not None:
         if frozen:

@@ -180,6 +180,8 @@ class PlaybackNode(Node):
         self._ahead: deque[Frame | Mpi08Error] = deque()
         self._order = self.scheduler.play_order()
         self._decode_seconds = 0.0  # a decaying maximum of the time one frame takes
+        # Thread CPU seconds and frames, for the line logged at the end.
+        self._cpu = {'decode': [0.0, 0], 'publish': [0.0, 0], 'record': [0.0, 0]}
         self._player = threading.Thread(target=self._play, name='playback', daemon=True)
         self.get_logger().info(self._describe())
 
@@ -334,10 +336,12 @@ class PlaybackNode(Node):
             else:
                 topic, data, log_time = item
                 messages = [(topic, data)]
+            cpu = time.thread_time()
             try:
                 if self._record_error is None:
                     for topic, data in messages:
                         self._recorder.write(topic, data, log_time, log_time)
+                    self._count_cpu('record', cpu, isinstance(item, Frame))
             except Exception as exc:  # recording was asked for: its failure stops playback
                 self._record_error = exc
                 detail = '' if isinstance(exc, Mpi08Error) else '\n' + traceback.format_exc()
@@ -358,6 +362,7 @@ class PlaybackNode(Node):
 
     def _publish_frame(self, frame: Frame) -> None:
         """Every message of a frame in order; then the frame goes to the recorder."""
+        cpu = time.thread_time()
         if self._record_queue is not None:
             frame.log_time = self.get_clock().now().nanoseconds
         publishers = self._topic_publishers
@@ -368,6 +373,20 @@ class PlaybackNode(Node):
         if self._record_queue is not None:
             self._record_queue.put(frame)  # the record thread releases it too
         self._pool.release(frame)
+        self._count_cpu('publish', cpu)
+
+    def _count_cpu(self, phase: str, since: float, frame: bool = True) -> None:
+        """Add the calling thread's CPU time since ``since`` to ``phase``."""
+        figures = self._cpu[phase]
+        figures[0] += time.thread_time() - since
+        figures[1] += frame
+
+    def cpu_per_frame(self) -> dict[str, float]:
+        """Thread CPU milliseconds per frame so far: ``decode`` (decode and serialise: this
+        package), ``publish`` (rclpy and Fast DDS, in the playback thread), ``record``
+        (pack, compress, write: the record thread)."""
+        return {phase: seconds * 1e3 / frames for phase, (seconds, frames) in self._cpu.items()
+                if frames}
 
     # --- the threads ----------------------------------------------------------------------
 
@@ -424,17 +443,19 @@ class PlaybackNode(Node):
         if frame is None:
             return False
         began = time.monotonic()
-        count = frame.item.count
+        item = frame.item  # the frame goes back to the pool once published
         self._publish_frame(frame)
         with self._lock:
             self.stats.record(began if due is None else due, began,
                               continuous=not (stepping or self._interrupted))
             self._interrupted = stepping
-            assert count == self.scheduler.played, 'decoded frames out of step with the scheduler'
+            assert item.count == self.scheduler.played, 'decoded out of step with the scheduler'
             self.scheduler.frame_done()
             if stepping:
                 self._step_pending = False
                 self._stepped.notify_all()
+        if self.config.loop and item.index == self.end_frame:
+            self.get_logger().info(self.stats.end_pass(item.loop_pass))
         return True
 
     def _decode_ahead(self, due: float | None) -> None:
@@ -453,7 +474,7 @@ class PlaybackNode(Node):
         item = next(self._order, None)
         if item is None:
             return False
-        began = time.monotonic()
+        began, cpu = time.monotonic(), time.thread_time()
         try:
             frame = self._pool.decode(item, self._frame_users, self._stop)
         except Mpi08Error as exc:  # the frames before it are still published
@@ -462,6 +483,7 @@ class PlaybackNode(Node):
         if frame is None:  # stopped while the recorder held every frame
             return False
         self._decode_seconds = max(time.monotonic() - began, 0.9 * self._decode_seconds)
+        self._count_cpu('decode', cpu)
         self._ahead.append(frame)
         return True
 
@@ -553,4 +575,9 @@ class PlaybackNode(Node):
                     self.get_logger().error(f'recording failed: {exc}')
                     self.exit_code = 1
             self._recorder = None
+        cpu = self.cpu_per_frame()
+        if cpu:
+            self.get_logger().info('CPU per frame: ' + ', '.join(
+                f'{phase} {ms:.2f} ms' for phase, ms in cpu.items()) + ' (decode: decoding and '
+                'serialising; publish: rclpy and Fast DDS; record: the MCAP writer)')
         return self.exit_code

@@ -1,22 +1,68 @@
-"""Timing figures of a playback: achieved rate and lateness percentiles."""
+"""Timing figures of a playback: achieved rate and lateness percentiles, in bounded memory.
+
+A looping playback runs for days, so lateness is not kept per frame: the whole run
+goes into a histogram with 2 %-wide bins (percentiles to within 1 %), and only the
+current loop pass keeps its values (for the pass line a looping node logs).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
 
 import numpy as np
 
+#: Lateness below this (seconds) falls in the first bin.
+_FLOOR_S = 1e-5
+#: Width ratio of the histogram bins above the floor.
+_RATIO = 1.02
+_BINS = 1 + math.ceil(math.log(1e4 / _FLOOR_S) / math.log(_RATIO))  # up to ~3 hours
+_LOG_RATIO = math.log(_RATIO)
 
-@dataclass
+
+def _bin(seconds: float) -> int:
+    if seconds < _FLOOR_S:
+        return 0
+    return min(1 + int(math.log(seconds / _FLOOR_S) / _LOG_RATIO), _BINS - 1)
+
+
+def _bin_value(index: int) -> float:
+    """A representative lateness of bin ``index`` (its geometric middle; 0 for the first)."""
+    if index == 0:
+        return 0.0
+    return _FLOOR_S * _RATIO ** (index - 0.5)
+
+
+class _Window:
+    """Frames and playing time between two points (a whole run, or one loop pass)."""
+
+    __slots__ = ('frames', 'intervals', 'seconds', 'late', 'maximum')
+
+    def __init__(self) -> None:
+        self.frames = 0
+        self.intervals = 0
+        self.seconds = 0.0
+        self.late = 0
+        self.maximum = 0.0
+
+    def fps(self) -> float:
+        return self.intervals / self.seconds if self.seconds > 0 else 0.0
+
+
 class PlaybackStats:
     """Collects per-frame lateness (seconds after the deadline publishing began) and
-    the time spent playing (paused time and stepped frames do not count)."""
+    the time spent playing (paused time and stepped frames do not count).
 
-    late_threshold: float
-    lateness: list[float] = field(default_factory=list)
-    _playing_seconds: float = 0.0
-    _intervals: int = 0
-    _previous: float | None = None
+    Args:
+        late_threshold: frames later than this (seconds) count as late.
+    """
+
+    def __init__(self, late_threshold: float) -> None:
+        self.late_threshold = late_threshold
+        self._counts = np.zeros(_BINS, np.int64)
+        self._all = _Window()
+        self._pass = _Window()
+        self._pass_lateness: list[float] = []
+        self._previous: float | None = None
 
     def record(self, deadline: float, began: float, *, continuous: bool = True) -> None:
         """One frame published; ``began`` and ``deadline`` on the same monotonic clock.
@@ -24,29 +70,42 @@ class PlaybackStats:
         ``continuous``: the frame followed the previous one on schedule (no pause or
         step in between), so the gap between them was spent playing.
         """
-        self.lateness.append(max(began - deadline, 0.0))
-        if continuous and self._previous is not None:
-            self._playing_seconds += began - self._previous
-            self._intervals += 1
+        lateness = max(began - deadline, 0.0)
+        self._counts[_bin(lateness)] += 1
+        self._pass_lateness.append(lateness)
+        for window in (self._all, self._pass):
+            window.frames += 1
+            window.maximum = max(window.maximum, lateness)
+            if lateness > self.late_threshold:
+                window.late += 1
+            if continuous and self._previous is not None:
+                window.seconds += began - self._previous
+                window.intervals += 1
         self._previous = began
 
     @property
     def frames(self) -> int:
         """Frames published."""
-        return len(self.lateness)
+        return self._all.frames
 
     @property
     def late_frames(self) -> int:
         """Frames that began later than the threshold after their deadline."""
-        return sum(1 for value in self.lateness if value > self.late_threshold)
+        return self._all.late
 
     def achieved_fps(self) -> float:
         """Frames per second while playing (pauses excluded)."""
-        return self._intervals / self._playing_seconds if self._playing_seconds > 0 else 0.0
+        return self._all.fps()
 
     def percentile_ms(self, q: float) -> float:
-        """A lateness percentile in milliseconds."""
-        return float(np.percentile(self.lateness, q) * 1e3) if self.lateness else 0.0
+        """A lateness percentile in milliseconds (to within 1 %; q = 100: the maximum)."""
+        if not self._all.frames:
+            return 0.0
+        if q >= 100:
+            return self._all.maximum * 1e3
+        rank = q / 100 * (self._all.frames - 1)
+        index = int(np.searchsorted(np.cumsum(self._counts), math.floor(rank) + 1))
+        return min(_bin_value(index), self._all.maximum) * 1e3
 
     def summary(self, target_fps: float) -> str:
         """The one-line summary logged at the end."""
@@ -55,3 +114,15 @@ class PlaybackStats:
                 f'{self.percentile_ms(99):.2f} ms, max {self.percentile_ms(100):.2f} ms, '
                 f'{self.late_frames} frames late by more than '
                 f'{self.late_threshold * 1e3:.1f} ms')
+
+    def end_pass(self, loop_pass: int) -> str:
+        """The line of a finished loop pass (its own frames, exact percentiles); the
+        next frames count towards the next pass."""
+        window, lateness = self._pass, np.asarray(self._pass_lateness) * 1e3
+        p50, p99 = np.percentile(lateness, (50, 99)) if len(lateness) else (0.0, 0.0)
+        line = (f'pass {loop_pass}: {window.frames} frames, {window.fps():.2f} fps, lateness '
+                f'p50 {p50:.2f} ms, p99 {p99:.2f} ms, max {window.maximum * 1e3:.2f} ms, '
+                f'{window.late} late')
+        self._pass = _Window()
+        self._pass_lateness = []
+        return line
