@@ -535,6 +535,19 @@ def test_chunk_buffers_are_recycled(tmp_path, background):
     assert len(regular) <= (7 if background else 2)
 
 
+@pytest.mark.parametrize('background', [True, False], ids=['background', 'caller-thread'])
+def test_a_chunk_index_larger_than_its_memory_budget_moves_to_a_temporary_file(
+        tmp_path, monkeypatch, background):
+    """A long recording's chunk index leaves memory (here after ~4 chunks) and the summary
+    still indexes every chunk."""
+    monkeypatch.setattr(mcap_writer, 'INDEX_MEMORY_BYTES', 1024)
+    path = tmp_path / 'spilled.mcap'
+    with open(path, 'wb') as stream:
+        expected = write_scenario(stream, compression='zstd', background=background)
+    assert len(check_structure(path.read_bytes(), expected, compression='zstd').chunks) >= 40
+    check_with_mcap(path, expected)
+
+
 def test_without_chunk_crc(tmp_path):
     path = tmp_path / 'nocrc.mcap'
     with open(path, 'wb') as stream:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import queue
 import struct
+import tempfile
 import threading
 import zlib
 from collections import defaultdict
@@ -101,6 +102,39 @@ def _compressor(compression: str, zstd_level: int):
     return None  # 'none'
 
 
+#: Serialised chunk indexes kept in memory before they move to a temporary file.
+INDEX_MEMORY_BYTES = 256 << 10
+
+
+class _PackedRecords:
+    """Records kept serialised in a temporary file (in memory up to 256 KB): the chunk
+    index of a recording grows with its length (~280 bytes per chunk of 21 channels, ~2 KB
+    as ChunkIndex objects) and is needed only for the summary, so an hour of looped
+    playback does not hold it in memory."""
+
+    __slots__ = ('file', 'count')
+
+    def __init__(self) -> None:
+        self.file = tempfile.SpooledTemporaryFile(max_size=INDEX_MEMORY_BYTES)
+        self.count = 0
+
+    def append(self, record) -> None:
+        builder = RecordBuilder()
+        record.write(builder)
+        self.file.write(builder.end())
+        self.count += 1
+
+    def read(self) -> bytes:
+        """Every record, in order."""
+        self.file.seek(0)
+        data = self.file.read()
+        self.file.seek(0, 2)
+        return data
+
+    def __len__(self) -> int:
+        return self.count
+
+
 def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
     """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once."""
     entries = np.asarray(records, dtype='<u8').tobytes()
@@ -139,7 +173,7 @@ class McapWriter:
         self._chunk = self._new_chunk(0)
         self._schemas: list[Schema] = []
         self._channels: list[Channel] = []
-        self._chunk_indexes: list[ChunkIndex] = []
+        self._chunk_indexes = _PackedRecords()
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: dict[int, int] = defaultdict(int)
@@ -382,11 +416,14 @@ class McapWriter:
             self._write_summary()
         except OSError as exc:
             raise self._failure(exc) from exc
+        finally:
+            self._chunk_indexes.file.close()
 
     def close(self) -> None:
         """Stop the background thread without writing a summary (after a failure)."""
         self._finished = True
         self._stop_thread()
+        self._chunk_indexes.file.close()
 
     def _stop_thread(self) -> None:
         if self._thread is not None and self._thread.is_alive():
@@ -403,8 +440,11 @@ class McapWriter:
 
         def group(opcode, records) -> None:
             begin = builder.count
-            for record in records:
-                record.write(builder)
+            if isinstance(records, _PackedRecords):
+                builder.write(records.read())
+            else:
+                for record in records:
+                    record.write(builder)
             if records:
                 offsets.append(SummaryOffset(group_opcode=opcode,
                                              group_start=summary_start + begin,
