@@ -16,6 +16,7 @@ from mpi08_ros import open_take
 from mpi08_ros.mapping import names
 from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS
 from mpi08_ros.mapping.stream import TakeStream
+from mpi08_ros.mapping.topics import IMAGE_DEPTH
 from mpi08_ros.recording import schemas
 from mpi08_ros.recording.convert import ConvertOptions, convert_take
 from mpi08_ros.recording.outputs import partial_path
@@ -150,7 +151,9 @@ def test_rosbags_reads_the_file_as_a_rosbag2_mcap(converted, small_dir):
     assert counts['/mpi08/imu/upper_back'] == take.num_frames and counts['/mpi08/mesh'] == 1
     assert qos['/mpi08/mesh'].durability.name == 'TRANSIENT_LOCAL'
     assert qos['/mpi08/cam00/silhouette'].durability.name == 'VOLATILE'
-    assert qos['/mpi08/cam00/silhouette'].depth == 100
+    # The publisher's QoS: images keep fewer messages than the small per-frame topics.
+    assert qos['/mpi08/cam00/silhouette'].depth == IMAGE_DEPTH == 10
+    assert qos['/mpi08/imu/upper_back'].depth == 100
 
 
 def test_schemas_channels_and_rosbag2_metadata(converted):
