@@ -56,8 +56,10 @@ DECODE_AHEAD = 3
 #: Frames the recorder may fall behind publishing before playback waits for it
 #: (8 MB each for 8 MPI08 views): what bounds the recording's memory.
 RECORD_BACKLOG = 8
-#: Longest wait at the end for reliable subscribers to acknowledge the last frames.
+#: Longest wait at the end for reliable subscribers to acknowledge the last frames ...
 ACK_TIMEOUT_S = 10.0
+#: ... and after a stop (Ctrl-C, SIGTERM).
+STOP_ACK_TIMEOUT_S = 1.0
 _PARAMETER_TYPES = {
     'string': (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
     'bool': (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -532,17 +534,21 @@ class PlaybackNode(Node):
             time.sleep(0.01)
 
     def _wait_for_acks(self) -> None:
-        """Bounded wait until reliable subscribers acknowledged everything (interruptible)."""
+        """Bounded wait until reliable subscribers acknowledged everything published: up
+        to ACK_TIMEOUT_S at the end of the take, STOP_ACK_TIMEOUT_S once stopped (Ctrl-C),
+        so that what was published before a stop still arrives."""
         began = time.monotonic()
         deadline = began + ACK_TIMEOUT_S
         pending = [p for p, t in zip(self._topic_publishers, self.stream.topics)
                    if p is not None and t.role != CLOCK]
-        while pending and not self._stop.is_set():
+        while pending:
+            if self._stop.is_set():
+                deadline = min(deadline, time.monotonic() + STOP_ACK_TIMEOUT_S)
             pending = [p for p in pending if not p.wait_for_all_acked(Duration(seconds=0.05))]
             if pending and time.monotonic() > deadline:
                 self.get_logger().warning(
                     f'{len(pending)} topics (e.g. {pending[0].topic_name}) still had '
-                    f'unacknowledged messages after {ACK_TIMEOUT_S:g} s')
+                    f'unacknowledged messages after {time.monotonic() - began:.1f} s')
                 return
         waited = time.monotonic() - began
         if waited > 0.5:
