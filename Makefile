@@ -12,7 +12,7 @@ DEV_STAMP := $(VENV)/.dev-installed
 DEMO_DIR ?= $(VENV)/cache/demo_take
 DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
 
-.PHONY: demo test bench fuzz venv clean
+.PHONY: demo test bench soak fuzz venv clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "mpi08_ros needs python3 >= 3.11")'
@@ -50,6 +50,12 @@ clean:
 
 bench: $(DEV_STAMP)
 	$(PY) bench/bench.py
+
+# Live playback for 2 x 10 minutes (recording off, then on): RSS growth, lateness drift,
+# losses. Not part of make test. SOAK_MINUTES=2 for a short check.
+SOAK_MINUTES ?= 10
+soak: $(DEV_STAMP)
+	$(PY) bench/soak.py --minutes $(SOAK_MINUTES)
 
 # The long fuzzing run: 100 000 examples per parser (about 20 minutes here).
 fuzz: $(DEV_STAMP)

@@ -7,10 +7,8 @@ cached in ``bench/.cache``.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
-import re
 import statistics
 import subprocess
 import sys
@@ -23,14 +21,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.live import CPU_LINE, Run, play  # noqa: E402
 from bench.naive_convert import naive_mask  # noqa: E402
 from bench.take import bench_take  # noqa: E402
 
 BIN = Path(sys.executable).parent
 FPS = 40.0
 RUNS = 3
-SUMMARY = re.compile(r'played (\d+) frames: ([\d.]+) fps achieved .*lateness p50 ([\d.]+) ms, '
-                     r'p99 ([\d.]+) ms, max ([\d.]+) ms')
 
 
 def machine() -> list[str]:
@@ -170,116 +167,117 @@ def bench_convert(take_400: Path, take_2000: Path) -> tuple[list[str], dict]:
 
 
 # --- 3./4. live playback ----------------------------------------------------------------
+# Goals from issue 11 (8 views at 1004^2, 400 frames, one subscriber process with raw
+# subscriptions on every per-frame topic).
 
-def ros_env() -> dict:
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(os.getpid() % 80 + 10)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env['RCUTILS_COLORIZED_OUTPUT'] = '0'
-    return env
-
-
-def play(take_dir: Path, rate: float, end_frame: int, subscriber_topics: list[str] | None,
-         expected: int, record: Path | None = None) -> dict:
-    """Run the node (and optionally a subscriber process); the node's figures."""
-    import psutil
-
-    env = ros_env()
-    subscriber = None
-    if subscriber_topics is not None:
-        subscriber = subprocess.Popen([sys.executable, str(ROOT / 'bench' / 'subscriber.py'),
-                                       str(take_dir), str(expected), *subscriber_topics],
-                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-                                      text=True)
-        ready = json.loads(subscriber.stdout.readline())
-    args = [str(BIN / 'playback'), '--ros-args', '-p', f'take_dir:={take_dir}',
-            '-p', f'rate:={rate}', '-p', f'end_frame:={end_frame}']
-    if subscriber is not None:
-        args += ['-p', f'wait_for_subscribers:={ready["subscriptions"]}']
-    if record is not None:
-        args += ['-p', f'record:={record}']
-    node = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
-                            text=True)
-    handle = psutil.Process(node.pid)
-    samples = []
-    while node.poll() is None:
-        try:
-            times = handle.cpu_times()
-            samples.append((time.time(), times.user + times.system))
-        except psutil.Error:
-            break
-        time.sleep(0.05)
-    log = node.stdout.read()
-    match = SUMMARY.search(log)
-    if node.returncode != 0 or not match:
-        raise RuntimeError(f'playback failed:\n{log}')
-    result = {'frames': int(match[1]), 'fps': float(match[2]), 'p50': float(match[3]),
-              'p99': float(match[4]), 'max': float(match[5])}
-    if subscriber is not None:
-        report = json.loads(subscriber.communicate(timeout=60)[0].strip().splitlines()[-1])
-        counts = report['counts']
-        result['lost'] = sum(max(expected - c, 0) for c in counts.values())
-        arrivals = report['arrivals']
-        if len(arrivals) > 2:
-            result['sub_fps'] = (len(arrivals) - 1) / (arrivals[-1] - arrivals[0])
-            gaps = np.diff(arrivals) * 1e3
-            result['jitter_ms'] = float(np.std(gaps))
-            first, last = arrivals[0], arrivals[-1]
-            inside = [(t, c) for t, c in samples if first <= t <= last]
-            if len(inside) >= 2:
-                result['cpu_percent'] = 100 * (inside[-1][1] - inside[0][1]) / (
-                    inside[-1][0] - inside[0][0])
-    return result
+GOAL_CPU = 25.0  # % of one core at rate 1
+GOAL_P99_RATE1 = 2.0  # ms
+GOAL_P99 = 5.0  # ms, at rates 2 and 4
+GOAL_RSS = 300.0  # MB, at any rate, also with a subscriber that falls behind
 
 
-def bench_live(take_dir: Path) -> list[str]:
-    rows = ['3. live playback at rate 1, 400 frames, one subscriber process on every topic']
-    recording = Path(tempfile.mkdtemp(prefix='mpi08_bench_')) / 'live.mcap'
-    for label, record in (('', None), ('with record:=live.mcap', recording)):
-        result = play(take_dir, 1.0, 399, [], 400, record=record)
-        rows.append(f'  {label + ": " if label else ""}achieved {result["fps"]:.2f} fps at the '
-                    f'publisher ({result.get("sub_fps", 0):.2f} at the subscriber, jitter '
-                    f'{result.get("jitter_ms", 0):.2f} ms); lateness p50 {result["p50"]:.2f} '
-                    f'ms, p99 {result["p99"]:.2f} ms, max {result["max"]:.2f} ms; frames lost '
-                    f'{result.get("lost", "?")}; node CPU {result.get("cpu_percent", 0):.0f}% '
-                    f'of one core')
-    size = recording.stat().st_size if recording.exists() else 0
-    rows.append(f'  (recording: {size / 1e6:.1f} MB)')
-    if recording.exists():
-        recording.unlink()
-    recording.parent.rmdir()
+def _mark(ok: bool) -> str:
+    return 'ok' if ok else 'MISSED'
+
+
+def _describe(run: Run) -> str:
+    sub = f'{run.sub_fps():.2f} Hz at the subscriber, ' if run.subscriber else ''
+    return (f'{run.fps:.2f} fps, {sub}lateness p50 {run.summary["p50"]:.2f} ms p99 {run.p99:.2f} '
+            f'ms max {run.summary["max"]:.2f} ms, lost {run.lost}, node CPU '
+            f'{run.cpu_percent():.0f} %, peak RSS {run.rss_peak_mb:.0f} MB')
+
+
+def _cpu_rows(run: Run, indent: str = '     ') -> list[str]:
+    rows = [indent + ', '.join(f'{name} {percent:.1f} %' for name, percent in
+                               run.cpu_by_thread().items() if percent >= 0.05)]
+    phases = CPU_LINE.search(run.log)
+    if phases:
+        rows.append(f'{indent}thread CPU per frame: {phases[1]}')
     return rows
 
 
-def bench_max_rate(take_dir: Path) -> list[str]:
-    rows = ['4. max rate keeping schedule (lateness p99 < 5 ms), frames 0..199']
-    for label, topics in (('no subscribers', None),
-                          ('one image subscriber', ['cam00/silhouette'])):
-        best = 0.0
-        tried = []
-        for rate in (1.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0):
-            result = play(take_dir, rate, 199, topics, 200)
-            ok = result['p99'] < 5.0 and result.get('lost', 0) == 0
-            tried.append(f'{rate:g}x: p99 {result["p99"]:.1f} ms')
+def bench_live(take_dir: Path) -> tuple[list[str], list[Run]]:
+    """Section 3: rate 1 three times, with recording, rate 2, rate 4 with IMU subscribers."""
+    rows = ['3. live playback, 400 frames of 8 x 1004^2, one subscriber process on every '
+            'per-frame topic (figure, then goal)']
+    runs = []
+    for k in range(RUNS):
+        run = play(take_dir, rate=1.0, end_frame=399, topics=[])
+        runs.append(run)
+        ok = run.cpu_percent() <= GOAL_CPU and run.lost == 0 and run.p99 <= GOAL_P99_RATE1
+        rows.append(f'  rate 1, run {k + 1}: {_describe(run)}  (goal: CPU <= {GOAL_CPU:g} %, '
+                    f'0 lost, p99 <= {GOAL_P99_RATE1:g} ms: {_mark(ok)})')
+    median = sorted(runs, key=Run.cpu_percent)[len(runs) // 2]
+    rows.append('   CPU by thread (% of one core, median run):')
+    rows += _cpu_rows(median)
+    recording = Path(tempfile.mkdtemp(prefix='mpi08_bench_')) / 'live.mcap'
+    run = play(take_dir, rate=1.0, end_frame=399, topics=[], record=recording)
+    runs.append(run)
+    size = recording.stat().st_size / 1e6
+    rows.append(f'  rate 1 with record:=live.mcap ({size:.0f} MB): {_describe(run)}')
+    rows += _cpu_rows(run)
+    recording.unlink()
+    recording.parent.rmdir()
+    run = play(take_dir, rate=2.0, end_frame=399, topics=[])
+    runs.append(run)
+    ok = run.fps >= 79.5 and run.p99 < GOAL_P99 and run.lost == 0
+    rows.append(f'  rate 2: {_describe(run)}  (goal: 80 fps, p99 < {GOAL_P99:g} ms, 0 lost: '
+                f'{_mark(ok)})')
+    run = play(take_dir, rate=4.0, end_frame=399, topics=['imu'])
+    runs.append(run)
+    ok = run.fps >= 159 and run.p99 < GOAL_P99 and run.lost == 0
+    rows.append(f'  rate 4, subscriber on the IMU topics only: {_describe(run)}  (goal: 160 fps, '
+                f'p99 < {GOAL_P99:g} ms: {_mark(ok)})')
+    return rows, runs
+
+
+def bench_max_rate(take_dir: Path, runs: list[Run]) -> list[str]:
+    """Section 4: the highest rate keeping p99 < 5 ms, and memory."""
+    rows = [f'4. highest rate keeping lateness p99 < {GOAL_P99:g} ms and 0 lost (frames 0..199), '
+            f'and memory']
+    for label, topics in (('full subscriber', []), ('no subscriber', None)):
+        best, tried = 0.0, []
+        for rate in (1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 8.0):
+            run = play(take_dir, rate=rate, end_frame=199, topics=topics)
+            ok = run.p99 < GOAL_P99 and not run.lost and run.fps > 0.98 * 40 * rate
+            tried.append(f'{rate:g}x: {run.fps:.0f} fps, p99 {run.p99:.1f} ms'
+                         f'{", lost " + str(run.lost) if run.lost else ""}')
             if not ok:
                 break
             best = rate
-        rows.append(f'  {label:<22} max rate {best:g}x  ({"; ".join(tried)})')
+        rows.append(f'  {label:<16} {best:g}x  ({"; ".join(tried)})')
+    slow = play(take_dir, rate=1.0, end_frame=399, topics=[], slow=0.005)
+    frozen = play(take_dir, rate=1.0, end_frame=399, topics=[], freeze_subscriber=True)
+    peak = max(run.rss_peak_mb for run in runs)
+    rows.append(f'  peak RSS over section 3 (rates 1, 2, 4, recording): {peak:.0f} MB  (goal: '
+                f'<= {GOAL_RSS:g} MB: {_mark(peak <= GOAL_RSS)})')
+    for label, run in (('a subscriber 5 ms per message (falls behind, keeps acknowledging)',
+                        slow),
+                       ('a subscriber frozen (SIGSTOP) 1 s into playback', frozen)):
+        rows.append(f'  {label}: peak RSS {run.rss_peak_mb:.0f} MB  (goal: <= {GOAL_RSS:g} MB: '
+                    f'{_mark(run.rss_peak_mb <= GOAL_RSS)}); node {run.fps:.2f} fps, p99 '
+                    f'{run.p99:.1f} ms')
     return rows
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """``bench.py [SECTION ...]``: 1 decode, 2 convert, 3 and 4 live playback (together);
+    default all. Each section is printed when done."""
+    sections = set(sys.argv[1:] if argv is None else argv) or {'1', '2', '3', '4'}
     began = time.monotonic()
-    lines = machine()
+    print('\n'.join(machine()), flush=True)
     take_400 = bench_take(400)
-    take_2000 = bench_take(2000)
-    lines += bench_decode(take_400)
-    convert_rows, _ = bench_convert(take_400, take_2000)
-    lines += convert_rows + bench_zstd(take_400)
-    lines += bench_live(take_400)
-    lines += bench_max_rate(take_400)
-    lines.append(f'(benchmark took {time.monotonic() - began:.0f} s)')
-    print('\n'.join(lines))
+    if '1' in sections:
+        print('\n'.join(bench_decode(take_400)), flush=True)
+    if '2' in sections:
+        take_2000 = bench_take(2000)
+        convert_rows, _ = bench_convert(take_400, take_2000)
+        print('\n'.join(convert_rows + bench_zstd(take_400)), flush=True)
+    if sections & {'3', '4'}:
+        live_rows, runs = bench_live(take_400)
+        print('\n'.join(live_rows), flush=True)
+        print('\n'.join(bench_max_rate(take_400, runs)), flush=True)
+    print(f'(benchmark took {time.monotonic() - began:.0f} s)')
 
 
 if __name__ == '__main__':

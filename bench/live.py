@@ -26,15 +26,17 @@ ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 SUMMARY = re.compile(r'played (\d+) frames: ([\d.]+) fps achieved .*lateness p50 ([\d.]+) ms, '
                      r'p99 ([\d.]+) ms, max ([\d.]+) ms')
-PASS = re.compile(r'pass (\d+): (\d+) frames, ([\d.]+) fps, lateness p50 ([\d.]+) ms, '
-                  r'p99 ([\d.]+) ms, max ([\d.]+) ms')
+#: A looping node's line per pass, after the log's wall-clock stamp.
+PASS = re.compile(r'\[(\d+\.\d+)\] \[[^]]*\]: pass (\d+): (\d+) frames, ([\d.]+) fps, '
+                  r'lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms')
+#: The node's last line: thread CPU per frame by phase.
+CPU_LINE = re.compile(r'CPU per frame: (.*?) \(')
 _TICK = os.sysconf('SC_CLK_TCK')
 _PAGE = os.sysconf('SC_PAGE_SIZE')
 #: How the node's threads are grouped in the CPU breakdown (by OS thread name).
-THREAD_GROUPS = (('prefetch', 'prefetch (decode + serialise)'),
-                 ('playback', 'playback (publish: rclpy + Fast DDS copies)'),
-                 ('record', 'record (MCAP pack + compress + write)'),
-                 ('mcap', 'MCAP writer thread'),
+THREAD_GROUPS = (('playback', 'playback (decode, serialise, publish)'),
+                 ('record', 'record (MCAP pack, compress, write)'),
+                 ('executor', 'executor (services, parameters)'),
                  ('dds.', 'Fast DDS threads (receive, events, discovery)'))
 
 
@@ -76,7 +78,7 @@ def rss_mb(pid: int) -> float:
 
 def group_of(name: str, tid: int, pid: int) -> str:
     if tid == pid:
-        return 'main (executor: services, parameters)'
+        return 'main'
     for prefix, label in THREAD_GROUPS:
         if name.startswith(prefix):
             return label
@@ -217,7 +219,7 @@ class Subscriber:
 def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool = False,
          duration: float | None = None, record: Path | None = None,
          topics: list[str] | None = None, slow: float = 0.0, freeze_subscriber: bool = False,
-         stall: tuple[float, float] | None = None,
+         stall: tuple[float, float] | None = None, stall_once: tuple[float, float] | None = None,
          params: dict | None = None, sample_period: float = 0.1,
          on_sample=None, env: dict | None = None) -> Run:
     """Play ``take_dir`` in a ``playback`` process and measure it.
@@ -232,6 +234,8 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
             and acknowledges nothing: the publisher's history takes the backlog).
         stall: (every, for) seconds: SIGSTOP the subscriber for ``for`` seconds every
             ``every`` seconds (a subscriber starved by other processes).
+        stall_once: (at, for) seconds: SIGSTOP the subscriber once, at ``at`` seconds of
+            playback for ``for`` seconds.
         params: more node parameters.
         on_sample: called with each :class:`Sample` (e.g. to print progress).
         env: more environment variables for the node.
@@ -281,6 +285,13 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
                     if time.monotonic() - began > 1.0:
                         os.kill(subscriber.process.pid, signal.SIGSTOP)
                         frozen = True
+                if began is not None and stall_once and subscriber:
+                    elapsed = time.monotonic() - began
+                    stopped = stall_once[0] <= elapsed < sum(stall_once)
+                    if stopped != frozen:
+                        os.kill(subscriber.process.pid, signal.SIGSTOP if stopped else
+                                signal.SIGCONT)
+                        frozen = stopped
                 if began is not None and stall and subscriber:
                     phase = (time.monotonic() - began) % stall[0]
                     stopped = phase > stall[0] - stall[1]
@@ -291,7 +302,8 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
                 if began is not None and stop_after and time.monotonic() - began > stop_after:
                     node.send_signal(signal.SIGINT)
                     stop_after = None
-                time.sleep(sample_period if not stall else min(sample_period, stall[1] / 4))
+                stalls = [x[1] for x in (stall, stall_once) if x]
+                time.sleep(min([sample_period] + [x / 4 for x in stalls]))
         except BaseException:
             node.kill()
             node.wait()
@@ -308,8 +320,9 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
         raise RuntimeError(f'playback failed ({node.returncode}):\n{log}')
     summary = {'frames': int(match[1]), 'fps': float(match[2]), 'p50': float(match[3]),
                'p99': float(match[4]), 'max': float(match[5]), 'pid': node.pid}
-    passes = [{'pass': int(m[1]), 'frames': int(m[2]), 'fps': float(m[3]), 'p50': float(m[4]),
-               'p99': float(m[5]), 'max': float(m[6])} for m in PASS.finditer(log)]
+    passes = [{'time': float(m[1]), 'pass': int(m[2]), 'frames': int(m[3]), 'fps': float(m[4]),
+               'p50': float(m[5]), 'p99': float(m[6]), 'max': float(m[7])}
+              for m in PASS.finditer(log)]
     run = Run(log=log, summary=summary, passes=passes, samples=samples,
               subscriber_samples=subscriber_samples,
               rss_peak_mb=usage.ru_maxrss / 1024 if usage is not None else 0.0)

@@ -72,7 +72,7 @@ def run(argv: list[str]) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from ..errors import Mpi08Error, OptionError
-    from ..playback.node import NODE_NAME, PlaybackNode
+    from ..playback.node import NODE_NAME, PlaybackNode, name_os_thread
 
     # Our own handlers, so that a signal lets the current frame finish and the
     # recording close before rclpy shuts down.
@@ -98,7 +98,10 @@ def run(argv: list[str]) -> int:
         # request comes; the main thread only waits (signals interrupt that wait at once).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, name='executor', daemon=True)
+        def spin() -> None:
+            name_os_thread('executor')
+            executor.spin()
+        spinner = threading.Thread(target=spin, name='executor', daemon=True)
         spinner.start()
         node.start()
         while not stop.is_set() and not node.done.wait(0.25):
