@@ -10,9 +10,13 @@ import pytest
 from mpi08_ros import open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 from mpi08_ros.mapping.stream import TakeStream
+from mpi08_ros.mapping.topics import IMAGE_DEPTH
 from mpi08_ros.playback.frames import FramePool
+from mpi08_ros.playback.node import PlaybackNode
 from mpi08_ros.playback.scheduler import PlayItem
 from mpi08_ros.playback.stats import PlaybackStats
+
+from ros_helpers import Graph, domain_id
 
 
 @pytest.fixture(scope='module')
@@ -74,6 +78,24 @@ def test_a_frame_that_cannot_be_decoded_goes_back_to_the_pool(stream, monkeypatc
     with pytest.raises(ValueError):
         pool.decode(PlayItem(0, 0, 0))
     assert pool.in_use == 0
+
+
+@pytest.mark.ros
+def test_image_topics_keep_a_short_history_and_small_topics_qos_depth(stream):
+    """What bounds the publisher's memory: keep last 10 images, qos_depth small messages."""
+    graph = Graph(domain_id())
+    try:
+        node = graph.add(PlaybackNode(take=stream.take, context=graph.context,
+                                      parameter_overrides=[]))
+        offered = {p.topic_name: p.qos_profile.depth for p in node.publishers}
+        depths = {name: offered[name] for name in ('/mpi08/cam00/silhouette',
+                                                   '/mpi08/cam00/camera_info',
+                                                   '/mpi08/imu/left_shin')}
+        assert depths == {'/mpi08/cam00/silhouette': IMAGE_DEPTH,
+                          '/mpi08/cam00/camera_info': 100, '/mpi08/imu/left_shin': 100}
+        node.close()
+    finally:
+        graph.close()
 
 
 def test_stats_percentiles_from_the_histogram_match_numpy_within_two_percent():
