@@ -462,11 +462,13 @@ class PlaybackNode(Node):
 
     def _decode_ahead(self, due: float | None) -> None:
         """Decode the next frames while there is time before ``due`` (monotonic; None:
-        no deadline, e.g. paused)."""
+        no deadline, e.g. paused). With none decoded yet, the next one is decoded anyway:
+        it is due first, so starting now makes it least late."""
         while len(self._ahead) < DECODE_AHEAD and not self._stop.is_set():
             if self._ahead and not isinstance(self._ahead[-1], Frame):
                 return  # a frame that cannot be decoded: raised when it is due
-            if due is not None and time.monotonic() + 1.25 * self._decode_seconds + 2e-4 > due:
+            if (self._ahead and due is not None and
+                    time.monotonic() + 1.25 * self._decode_seconds + 2e-4 > due):
                 return
             if not self._decode_next():
                 return
