@@ -34,9 +34,9 @@ CPU_LINE = re.compile(r'CPU per frame: (.*?) \(')
 _TICK = os.sysconf('SC_CLK_TCK')
 _PAGE = os.sysconf('SC_PAGE_SIZE')
 #: How the node's threads are grouped in the CPU breakdown (by OS thread name).
-THREAD_GROUPS = (('playback', 'playback (decode, serialise, publish)'),
-                 ('record', 'record (MCAP pack, compress, write)'),
-                 ('executor', 'executor (services, parameters)'),
+THREAD_GROUPS = (('mpi08-playback', 'playback (decode, serialise, publish)'),
+                 ('mpi08-record', 'record (MCAP pack, compress, write)'),
+                 ('mpi08-executor', 'executor (services, parameters)'),
                  ('dds.', 'Fast DDS threads (receive, events, discovery)'))
 
 
@@ -334,8 +334,8 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
         if len(arrivals) >= 2:
             run.window = (arrivals[0], arrivals[-1])
     if run.window is None:  # no subscriber: while the playback thread was busy
-        busy = [s.time for a, s in zip(samples, samples[1:]) if _thread_cpu(s, 'playback') >
-                _thread_cpu(a, 'playback')]
+        busy = [s.time for a, s in zip(samples, samples[1:])
+                if _thread_cpu(s, 'mpi08-playback') > _thread_cpu(a, 'mpi08-playback')]
         if len(busy) >= 2:
             run.window = (busy[0], busy[-1])
     return run
@@ -346,7 +346,7 @@ def _thread_cpu(sample: Sample, name: str) -> float:
 
 
 def _playing(sample: Sample) -> bool:
-    return _thread_cpu(sample, 'playback') > 0.02
+    return _thread_cpu(sample, 'mpi08-playback') > 0.02
 
 
 def percentiles(values, qs=(50, 99)) -> list[float]:

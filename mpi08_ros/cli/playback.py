@@ -99,7 +99,7 @@ def run(argv: list[str]) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         def spin() -> None:
-            name_os_thread('executor')
+            name_os_thread('mpi08-executor')
             executor.spin()
         spinner = threading.Thread(target=spin, name='executor', daemon=True)
         spinner.start()

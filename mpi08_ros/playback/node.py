@@ -72,7 +72,7 @@ _PARAMETER_TYPES = {
 
 def name_os_thread(name: str) -> None:
     """Give the calling thread its OS name too (Python < 3.14 does not), so that
-    ``top -H``, ``/proc/PID/task/*/comm`` and profilers show playback and record."""
+    ``top -H``, ``/proc/PID/task/*/comm`` and profilers show mpi08-playback and mpi08-record."""
     try:
         ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME (Linux)
     except (OSError, AttributeError):  # another OS: names are a convenience only
@@ -328,7 +328,7 @@ class PlaybackNode(Node):
 
     def _record_messages(self) -> None:
         assert self._record_queue is not None and self._recorder is not None
-        name_os_thread('record')
+        name_os_thread('mpi08-record')
         while True:
             item = self._record_queue.get()
             if item is None:
@@ -397,7 +397,7 @@ class PlaybackNode(Node):
         self._player.start()
 
     def _play(self) -> None:
-        name_os_thread('playback')
+        name_os_thread('mpi08-playback')
         try:
             for topic, data in self._static_messages:
                 self._publish(topic, data)
