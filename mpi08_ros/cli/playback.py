@@ -73,7 +73,7 @@ def run(argv: list[str]) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from ..errors import Mpi08Error, OptionError
-    from ..playback.node import NODE_NAME, PlaybackNode
+    from ..playback.node import NODE_NAME, PlaybackNode, name_os_thread
 
     # Our own handlers, so that a signal lets the current frame finish and the
     # recording close before rclpy shuts down.
@@ -82,11 +82,10 @@ def run(argv: list[str]) -> int:
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    # The publish thread must get the GIL back within a fraction of a millisecond
-    # when its deadline comes, even while the prefetch thread decodes masks.
-    sys.setswitchinterval(0.0001)
     logger = rclpy.logging.get_logger(NODE_NAME)
     node = None
+    executor = None
+    spinner = None
     try:
         try:
             node = PlaybackNode(stop=stop)
@@ -96,13 +95,24 @@ def run(argv: list[str]) -> int:
         except Mpi08Error as exc:
             logger.error(str(exc))
             return EXIT_ERROR
+        # Services and parameters are served by a thread that sleeps in rcl_wait until a
+        # request comes; the main thread only waits (signals interrupt that wait at once).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        def spin() -> None:
+            name_os_thread('mpi08-executor')
+            executor.spin()
+        spinner = threading.Thread(target=spin, name='executor', daemon=True)
+        spinner.start()
         node.start()
-        while not stop.is_set() and not node.done.is_set():
-            executor.spin_once(timeout_sec=0.05)
+        while not stop.is_set() and not node.done.wait(0.25):
+            pass
         return node.close()
     finally:
+        if executor is not None:
+            executor.shutdown()
+        if spinner is not None:
+            spinner.join()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
