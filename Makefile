@@ -46,6 +46,7 @@ demo: $(RUNTIME_STAMP)
 	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
 
 test: $(DEV_STAMP) $(FOXGLOVE_MODULES)
+	$(PY) -m mypy mpi08_ros
 	$(PY) -m pytest
 
 clean:

@@ -32,7 +32,7 @@ try:  # ISA-L inflates 3-4x faster than zlib
     from isal.isal_zlib import error as _InflateError
 except ImportError:  # pragma: no cover - isal is in requirements.txt
     _inflater = zlib.decompressobj  # type: ignore[assignment]
-    _InflateError = zlib.error  # type: ignore[assignment,misc]
+    _InflateError = zlib.error  # type: ignore[assignment]
 
 MI_INT8, MI_INT32, MI_UINT32, MI_MATRIX, MI_COMPRESSED = 1, 5, 6, 14, 15
 #: Numeric data types and their sizes in bytes.
