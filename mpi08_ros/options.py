@@ -172,7 +172,8 @@ WORLD_FRAME = Option('world_frame', 'string', '', 'frame id of the world alone (
                      'empty = <prefix>world', pattern=r'(?:[A-Za-z_][A-Za-z0-9_/]*)?')
 IMU_TF = Option('imu_tf', 'bool', True, 'publish and record /tf: world -> each IMU frame, per '
                 'frame')
-QOS_DEPTH = Option('qos_depth', 'int', 100, 'history depth of the per-frame topics (reliable)',
+QOS_DEPTH = Option('qos_depth', 'int', 100, 'history depth of the per-frame topics (reliable; '
+                   'images: at most 10)',
                    minimum=1, maximum=100_000)
 
 RATE = Option('rate', 'double', 1.0, 'playback speed factor (1.0 = the take\'s frame rate, 40 '
