@@ -45,9 +45,12 @@ demo: $(RUNTIME_STAMP)
 	@echo "demo preview: $(abspath $(DEMO_PREVIEW)) (one frame: silhouettes with the visual hull, the rig, the IMUs)"
 	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
 
+# The suite runs in one worker per core (pytest-xdist); each worker's ROS tests use their
+# own slice of domain ids (test/domains.py). TEST_JOBS=0 runs it in this process.
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 test: $(DEV_STAMP) $(FOXGLOVE_MODULES)
 	$(PY) -m mypy mpi08_ros
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_JOBS)
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache .hypothesis test/foxglove/node_modules

@@ -6,7 +6,8 @@ Usage: ``python bench/subscriber.py TAKE_DIR EXPECTED_FRAMES [TOPIC_SUBSTRING ..
 Subscribes (raw bytes, reliable, keep last ``--depth``) to every per-frame topic of
 the take whose name contains one of the substrings (default: all) and prints a JSON
 line ``{"ready": true, "subscriptions": N}``. It exits when every topic has
-EXPECTED_FRAMES distinct frames, after 10 s without traffic, or, with
+EXPECTED_FRAMES distinct frames, after 10 s without traffic once traffic has begun
+(120 s before the first message: a node may take long to start under load), or, with
 EXPECTED_FRAMES = 0 (a looping node), when a number arrives on stdin: the frames
 the node played, to wait for. When the first message arrives it prints
 ``{"first": true}``. Its last line is a JSON report: per-topic ``counts``
@@ -41,6 +42,7 @@ from mpi08_ros.mapping.topics import FRAME
 #: encapsulation header come stamp.sec (int32) and stamp.nanosec (uint32).
 _STAMP = struct.Struct('<iI')
 IDLE_S = 10.0
+START_S = 120.0
 
 
 def _executor():
@@ -76,7 +78,8 @@ def main() -> None:
     stamps: dict[str, set[tuple[int, int]]] = {name: set() for name, _ in topics}
     arrivals: list[float] = []
     expected = [args.expected]
-    traffic = [time.monotonic()]
+    traffic: list[float | None] = [None]  # monotonic time of the last message
+    started = time.monotonic()
     done = threading.Event()
     qos = QoSProfile(depth=args.depth, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -119,7 +122,8 @@ def main() -> None:
     executor.add_node(node)
     while not done.is_set():
         executor.spin_once(timeout_sec=0.1)
-        if expected[0] and time.monotonic() - traffic[0] > IDLE_S:
+        last, now = traffic[0], time.monotonic()
+        if expected[0] and (now - last > IDLE_S if last is not None else now - started > START_S):
             break
     total = expected[0] if expected[0] > 0 else 0
     lost = {name: max(total - len(seen), 0) for name, seen in stamps.items()}

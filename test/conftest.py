@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from domains import next_domain_id
 from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
 
 settings.register_profile('default', max_examples=150, deadline=None,
@@ -76,15 +77,12 @@ def find(root: Path, pattern: str) -> Path:
     return matches[0]
 
 
-_domains = iter(range(10_000))
-
-
 @pytest.fixture
 def ros_env():
     """Environment for this test's ROS processes: its own domain id, localhost only,
     so that tests (and parallel runs) never hear each other."""
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str((os.getpid() + next(_domains)) % 90 + 5)
+    env['ROS_DOMAIN_ID'] = str(next_domain_id())
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['RCUTILS_COLORIZED_OUTPUT'] = '0'
     env['PYTHONUNBUFFERED'] = '1'

@@ -8,7 +8,6 @@ fixed sleep nor the subscriber's view of the graph.
 from __future__ import annotations
 
 import itertools
-import os
 import signal
 import subprocess
 import sys
@@ -24,6 +23,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
+
+from domains import next_domain_id
 
 BIN = Path(sys.executable).parent
 NODE = '/mpi08_playback'
@@ -233,8 +234,8 @@ def frame_topic_names(topics) -> list[str]:
 
 
 def domain_id() -> int:
-    """A domain id of its own for one test (and one process running the suite)."""
-    return (os.getpid() + 37 * next(_names)) % 90 + 5
+    """A domain id of its own for one test (and one worker running the suite)."""
+    return next_domain_id()
 
 
 __all__ = ['BIN', 'NODE', 'Graph', 'Listener', 'NodeProcess', 'domain_id', 'env_with',
