@@ -22,14 +22,9 @@ from pathlib import Path
 from typing import Any, cast
 
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
     SetParametersResult,
 )
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -40,10 +35,11 @@ from ..mapping.description import as_metadata
 from ..mapping.stamps import origin_for
 from ..mapping.stream import TakeStream
 from ..mapping.topics import CLOCK, FRAME
-from ..options import RATE, Option
+from ..options import RATE
 from ..recording.recorder import TakeRecorder, calibration_attachments, recorded_topics
 from .config import PARAMETERS, PlaybackConfig, config_from_values, config_values
 from .frames import Frame, FramePool, SerializedPublisher
+from .parameters import declare_options
 from .ros_qos import topic_profile
 from .scheduler import Scheduler
 from .stats import PlaybackStats
@@ -60,14 +56,6 @@ RECORD_BACKLOG = 8
 ACK_TIMEOUT_S = 10.0
 #: ... and after a stop (Ctrl-C, SIGTERM).
 STOP_ACK_TIMEOUT_S = 1.0
-_PARAMETER_TYPES = {
-    'string': (ParameterType.PARAMETER_STRING, Parameter.Type.STRING),
-    'bool': (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
-    'int': (ParameterType.PARAMETER_INTEGER, Parameter.Type.INTEGER),
-    'double': (ParameterType.PARAMETER_DOUBLE, Parameter.Type.DOUBLE),
-    'int_array': (ParameterType.PARAMETER_INTEGER_ARRAY, Parameter.Type.INTEGER_ARRAY),
-    'string_array': (ParameterType.PARAMETER_STRING_ARRAY, Parameter.Type.STRING_ARRAY),
-}
 
 
 def name_os_thread(name: str) -> None:
@@ -77,27 +65,6 @@ def name_os_thread(name: str) -> None:
         ctypes.CDLL(None).prctl(15, name.encode()[:15], 0, 0, 0)  # PR_SET_NAME (Linux)
     except (OSError, AttributeError):  # another OS: names are a convenience only
         pass
-
-
-def parameter_descriptor(option: Option) -> ParameterDescriptor:
-    """The ROS descriptor of an option: type, description, constraints, read-only."""
-    descriptor = ParameterDescriptor(description=option.help,
-                                     type=_PARAMETER_TYPES[option.kind][0],
-                                     read_only=not option.dynamic)
-    if option.choices:
-        descriptor.additional_constraints = 'one of: ' + ', '.join(option.choices)
-    if option.kind == 'double' and option.minimum is not None and option.maximum is not None:
-        descriptor.floating_point_range = [FloatingPointRange(
-            from_value=float(option.minimum), to_value=float(option.maximum))]
-    if option.kind == 'int' and option.minimum is not None and option.maximum is not None:
-        descriptor.integer_range = [IntegerRange(
-            from_value=int(option.minimum), to_value=int(option.maximum), step=1)]
-    return descriptor
-
-
-def _rclpy_reason(exc: ParameterException) -> str:
-    text = str(exc)
-    return text.split('Reason: ')[-1] if 'Reason: ' in text else text
 
 
 class PlaybackNode(Node):
@@ -213,28 +180,9 @@ class PlaybackNode(Node):
 
     def _declare_parameters(self, defaults: PlaybackConfig) -> PlaybackConfig:
         """Declare every parameter (defaults from ``defaults``) and read them back."""
-        values = {}
-        for name, default in config_values(defaults).items():
-            option = PARAMETERS[name]
-            declared = default
-            if isinstance(default, list) and not default:  # rclpy needs the type of []
-                declared = _PARAMETER_TYPES[option.kind][1]
-            try:
-                parameter = self.declare_parameter(name, declared, parameter_descriptor(option))
-            except ParameterException as exc:
-                raise self._parameter_error(option, exc) from None
-            values[name] = default if parameter.value is None else parameter.value
-        return config_from_values(values)
-
-    def _parameter_error(self, option: Option, exc: ParameterException) -> OptionError:
-        """Our own words for a value rclpy refused (a wrong type, out of range)."""
-        override = getattr(self, '_parameter_overrides', {}).get(option.name)
-        if override is not None:
-            try:
-                option.check(override.value)
-            except OptionError as error:
-                return error
-        return option.error(_rclpy_reason(exc))
+        values = config_values(defaults)
+        return config_from_values(declare_options(
+            self, [PARAMETERS[name] for name in values], values))
 
     def _validate_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         for parameter in parameters:

@@ -37,9 +37,7 @@ from typing import Any
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from visualization_msgs.msg import Marker
 
@@ -66,9 +64,8 @@ from ..options import (
     VISUAL_HULL_PARAMETERS,
     VOXEL_SIZE,
     WAIT_FOR_SUBSCRIBERS_TIMEOUT,
-    Option,
 )
-from ..playback.node import parameter_descriptor
+from ..playback.parameters import declare_options
 from ..playback.ros_qos import qos_profile
 from . import messages
 from .sync import ExactTimeSync, Newest, Synced
@@ -90,9 +87,6 @@ REJECTIONS_LOGGED = 5
 _TOPIC_TYPES = {'silhouette': 'sensor_msgs/msg/Image',
                 'camera_info': 'sensor_msgs/msg/CameraInfo',
                 'pose': 'geometry_msgs/msg/PoseStamped'}
-_EMPTY_ARRAYS = {'int_array': Parameter.Type.INTEGER_ARRAY,
-                 'string_array': Parameter.Type.STRING_ARRAY}
-
 
 @dataclass(frozen=True)
 class HullConfig:
@@ -127,34 +121,6 @@ class HullConfig:
         """From a name -> value mapping holding the parameters' names."""
         return cls(**{option.name: values[option.name] for option in VISUAL_HULL_PARAMETERS
                       if option.name in values})
-
-
-def declare_options(node: Node, options: Sequence[Option],
-                    defaults: Mapping[str, Any]) -> dict[str, Any]:
-    """Declare one read-only ROS parameter per option (descriptor from the option) and
-    return the values, checked by the options.
-
-    Raises:
-        OptionError: a value rclpy or the option refuses (names the parameter).
-    """
-    values = {}
-    for option in options:
-        default = defaults.get(option.name, option.default)
-        declared = default
-        if isinstance(default, (list, tuple)):
-            declared = list(default) if default else _EMPTY_ARRAYS[option.kind]
-        try:
-            parameter = node.declare_parameter(option.name, declared,
-                                               parameter_descriptor(option))
-        except ParameterException as exc:
-            override = getattr(node, '_parameter_overrides', {}).get(option.name)
-            if override is not None:
-                option.check(override.value)  # our own words when we refuse it too
-            text = str(exc)
-            raise option.error(text.split('Reason: ')[-1]) from None
-        value = default if parameter.value is None else parameter.value
-        values[option.name] = option.check(value)
-    return values
 
 
 class HullStats:
