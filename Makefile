@@ -13,7 +13,7 @@ DEMO_DIR ?= $(VENV)/cache/demo_take
 DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
 DEMO_PREVIEW ?= $(VENV)/cache/demo_preview.png
 
-.PHONY: demo test bench soak fuzz venv clean
+.PHONY: demo test bench soak stress fuzz venv clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "mpi08_ros needs python3 >= 3.11")'
@@ -63,6 +63,10 @@ bench: $(DEV_STAMP)
 SOAK_MINUTES ?= 10
 soak: $(DEV_STAMP)
 	$(PY) bench/soak.py --minutes $(SOAK_MINUTES)
+
+# The ROS tests 5 times in a row with both cores kept busy by two other processes.
+stress: $(DEV_STAMP) $(FOXGLOVE_MODULES)
+	bench/stress.sh 5
 
 # The long fuzzing run: 100 000 examples per parser (about 20 minutes here).
 fuzz: $(DEV_STAMP)
