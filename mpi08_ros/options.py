@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -316,6 +316,17 @@ class TakeOptions:
         return cls(**{name: value for name, value in values.items() if name in names})
 
 
+def check_fields(instance: Any, options: Sequence[Option]) -> None:
+    """Check each option's field of a frozen dataclass and store the checked (normalised)
+    value: what every options object's ``__post_init__`` does.
+
+    Raises:
+        OptionError: a value the option does not allow (names it).
+    """
+    for option in options:
+        object.__setattr__(instance, option.name, option.check(getattr(instance, option.name)))
+
+
 @dataclass(frozen=True)
 class StreamOptions:
     """How a take's topics are named and offered (meanings in :data:`STREAM_OPTIONS`)."""
@@ -326,8 +337,7 @@ class StreamOptions:
     qos_depth: int = QOS_DEPTH.default
 
     def __post_init__(self) -> None:
-        for option in STREAM_OPTIONS:
-            object.__setattr__(self, option.name, option.check(getattr(self, option.name)))
+        check_fields(self, STREAM_OPTIONS)
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> StreamOptions:

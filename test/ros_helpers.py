@@ -14,12 +14,14 @@ import sys
 import threading
 import time
 from collections import defaultdict
+from collections.abc import Iterator
 from pathlib import Path
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
@@ -114,6 +116,27 @@ class Graph:
             node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
+
+
+def nodes_started_in(graph: Graph, build) -> Iterator:
+    """The body of a fixture that starts nodes in ``graph``: yields ``start(**parameters)``,
+    which builds a node with those parameter overrides (``build(overrides, **options)``;
+    options are the keywords that are not parameters), adds it to the graph and starts it;
+    afterwards every node started is closed."""
+    started = []
+
+    def start(**parameters):
+        options = {name: parameters.pop(name) for name in list(parameters)
+                   if name.startswith('use_')}
+        node = build([Parameter(name, value=value) for name, value in parameters.items()],
+                     **options)
+        graph.add(node)
+        node.start()
+        started.append(node)
+        return node
+    yield start
+    for node in started:
+        node.close()
 
 
 class Listener:
@@ -239,4 +262,4 @@ def domain_id() -> int:
 
 
 __all__ = ['BIN', 'NODE', 'Graph', 'Listener', 'NodeProcess', 'domain_id', 'env_with',
-           'frame_topic_names', 'make_topics', 'stamp_ns']
+           'frame_topic_names', 'make_topics', 'nodes_started_in', 'stamp_ns']

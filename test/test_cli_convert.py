@@ -2,20 +2,16 @@
 
 from __future__ import annotations
 
-import fcntl
-import os
-import pty
 import re
 import signal
-import struct
 import subprocess
 import sys
-import termios
 import time
 from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+from terminal import run_on_a_terminal
 
 BIN = Path(sys.executable).parent
 
@@ -60,23 +56,9 @@ def test_options_reach_the_file(small_dir, tmp_path):
 
 
 def test_progress_bar_on_a_terminal(small_dir, tmp_path):
-    leader, follower = pty.openpty()
-    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 100, 0, 0))
-    process = subprocess.Popen([str(BIN / 'convert'), str(small_dir), '-o',
-                                str(tmp_path / 'tty.mcap')], stdout=subprocess.PIPE,
-                               stderr=follower, text=True)
-    os.close(follower)
-    output = b''
-    while True:
-        try:
-            data = os.read(leader, 4096)
-        except OSError:
-            break
-        if not data:
-            break
-        output += data
-    assert process.wait(60) == 0
-    text = output.decode(errors='replace')
+    code, text, _ = run_on_a_terminal([str(BIN / 'convert'), str(small_dir), '-o',
+                                       str(tmp_path / 'tty.mcap')], timeout=60)
+    assert code == 0
     assert '24/24' in text and 'frame/s' in text, text
 
 

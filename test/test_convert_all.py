@@ -7,17 +7,13 @@ sensor files under MPI08_PriorFiles/<actor>/), built from small generated takes.
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
-import pty
 import re
 import shutil
 import signal
-import struct
 import subprocess
 import sys
-import termios
 import time
 from pathlib import Path
 
@@ -34,35 +30,14 @@ from mpi08_ros.dataset import (
     read_silhouettes,
 )
 from mpi08_ros.demo import writers
-from mpi08_ros.demo.synthetic import small_options, write_demo_take
+from databases import build_database
+from terminal import run_on_a_terminal
 
 BIN = Path(sys.executable).parent
 TAKES = (('ab', 'walk', '01'), ('ab', 'walk', '02'), ('br', 'jump', '01'), ('hb', 'run', '03'))
 TAKE_IDS = ['ab_walk_01', 'ab_walk_02', 'br_jump_01', 'hb_run_03']
 #: 24 frames x (5 IMUs, /tf, 4 x (camera_info, silhouette)) + 9 latched messages.
 MESSAGES = 345
-
-
-def build_database(root: Path, sources: Path, takes=TAKES, **changes) -> Path:
-    """Small takes arranged like the downloaded MPI08 database."""
-    for actor, sequence, take in takes:
-        source = write_demo_take(sources / f'{actor}_{sequence}_{take}', small_options(
-            actor=actor, sequence=sequence, take=take, **changes))
-        meshes = root / 'InputFiles' / actor
-        meshes.mkdir(parents=True, exist_ok=True)
-        shutil.copy(source / 'InputFiles' / 'MeshModel.dat', meshes / 'MeshModel.dat')
-        projections = root / 'InputFiles' / 'ProjectionMatrices'
-        if not projections.exists():
-            shutil.copytree(source / 'InputFiles' / 'ProjectionMatrices', projections)
-        priors = root / 'MPI08_PriorFiles' / actor
-        priors.mkdir(parents=True, exist_ok=True)
-        for path in (source / 'PriorFiles').iterdir():
-            shutil.copy(path, priors / path.name)
-        silhouettes = root / actor / sequence / 'Silhouettes'
-        silhouettes.mkdir(parents=True, exist_ok=True)
-        for path in (source / 'Silhouettes').iterdir():
-            shutil.copy(path, silhouettes / path.name)
-    return root
 
 
 def lengthen(root: Path, frames: int) -> None:
@@ -82,7 +57,7 @@ def lengthen(root: Path, frames: int) -> None:
 @pytest.fixture(scope='module')
 def database_template(tmp_path_factory) -> Path:
     base = tmp_path_factory.mktemp('database')
-    return build_database(base / 'MPI08', base / 'sources')
+    return build_database(base / 'MPI08', base / 'sources', TAKES)
 
 
 @pytest.fixture
@@ -233,24 +208,9 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path, interrup
 
 
 def test_one_progress_bar_for_the_whole_database(database, tmp_path):
-    leader, follower = pty.openpty()
-    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 120, 0, 0))
-    process = subprocess.Popen([str(BIN / 'convert'), str(database), '--all', '-o',
-                                str(tmp_path / 'out'), '-j', '2'], stdout=subprocess.PIPE,
-                               stderr=follower, text=True)
-    os.close(follower)
-    output = b''
-    while True:
-        try:
-            data = os.read(leader, 4096)
-        except OSError:
-            break
-        if not data:
-            break
-        output += data
-    stdout = process.stdout.read()
-    assert process.wait(120) == 0
-    text = output.decode(errors='replace')
+    code, text, stdout = run_on_a_terminal([str(BIN / 'convert'), str(database), '--all', '-o',
+                                            str(tmp_path / 'out'), '-j', '2'], columns=120)
+    assert code == 0
     assert '4/4 takes' in text and '96/96' in text and 'frame/s' in text, text
     assert stdout.count('wrote ') == 4  # one summary line per take, on stdout
 

@@ -10,8 +10,8 @@ import pytest
 
 from mpi08_ros.errors import OptionError
 
+from databases import build_database
 from mpi08_ros.dataset import DatasetError, DiscoveryError, open_take, scan, select_take
-from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
 
 @pytest.fixture
@@ -19,23 +19,8 @@ def database_root(tmp_path):
     """Two actors laid out like the downloaded database: actor folders beside
     InputFiles/ (per-actor meshes, shared projection matrices) and MPI08_PriorFiles/."""
     root = tmp_path / 'MPI08'
-    for actor, sequence, take in (('ab', 'walk', '01'), ('ab', 'walk', '02'), ('br', 'jump', '01')):
-        source = write_demo_take(tmp_path / f'src_{actor}_{take}_{sequence}', small_options(
-            actor=actor, sequence=sequence, take=take, frames=6 + int(take)))
-        mesh_dir = root / 'InputFiles' / actor
-        mesh_dir.mkdir(parents=True, exist_ok=True)
-        shutil.copy(source / 'InputFiles' / 'MeshModel.dat', mesh_dir / 'MeshModel.dat')
-        projections = root / 'InputFiles' / 'ProjectionMatrices'
-        if not projections.exists():
-            shutil.copytree(source / 'InputFiles' / 'ProjectionMatrices', projections)
-        priors = root / 'MPI08_PriorFiles' / actor
-        priors.mkdir(parents=True, exist_ok=True)
-        for path in (source / 'PriorFiles').iterdir():
-            shutil.copy(path, priors / path.name)
-        silhouettes = root / actor / sequence / 'Silhouettes'
-        silhouettes.mkdir(parents=True, exist_ok=True)
-        for path in (source / 'Silhouettes').iterdir():
-            shutil.copy(path, silhouettes / path.name)
+    for take in (('ab', 'walk', '01'), ('ab', 'walk', '02'), ('br', 'jump', '01')):
+        build_database(root, tmp_path / 'sources', [take], frames=6 + int(take[2]))
     return root
 
 

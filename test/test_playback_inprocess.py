@@ -24,7 +24,7 @@ from mpi08_ros.mapping.stream import TakeStream
 from mpi08_ros.playback.node import PlaybackNode
 
 from ros_helpers import NODE, Graph, Listener, domain_id, frame_topic_names, make_topics, \
-    stamp_ns
+    nodes_started_in, stamp_ns
 
 pytestmark = [pytest.mark.ros]
 FRAME_NS = 25_000_000
@@ -40,19 +40,10 @@ def graph():
 @pytest.fixture
 def play(graph, take):
     """Start a PlaybackNode in the graph: ``play(rate=4.0, ...)`` (parameter overrides)."""
-    started: list[PlaybackNode] = []
-
-    def start(*, use_take=True, **parameters) -> PlaybackNode:
-        overrides = [Parameter(name, value=value) for name, value in parameters.items()]
-        node = PlaybackNode(take=take if use_take else None, context=graph.context,
+    def build(overrides, use_take=True) -> PlaybackNode:
+        return PlaybackNode(take=take if use_take else None, context=graph.context,
                             parameter_overrides=overrides)
-        graph.add(node)
-        node.start()
-        started.append(node)
-        return node
-    yield start
-    for node in started:
-        node.close()
+    yield from nodes_started_in(graph, build)
 
 
 def listen(graph, take, **stream_options):

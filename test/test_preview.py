@@ -3,14 +3,10 @@ show the masks with the hull's outline; one-line errors; nothing half-written.""
 
 from __future__ import annotations
 
-import fcntl
 import os
-import pty
 import re
-import struct
 import subprocess
 import sys
-import termios
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +15,7 @@ from matplotlib.image import imread
 from scipy import ndimage
 
 from mpi08_ros import open_take
+from terminal import run_on_a_terminal
 from mpi08_ros.preview import (
     BACKGROUND_RGB,
     FIGURE_SIZE,
@@ -169,23 +166,10 @@ def test_a_take_without_a_hull_still_gets_its_picture(small_dir, tmp_path):
 
 
 def test_progress_bar_on_a_terminal(small_dir, tmp_path):
-    leader, follower = pty.openpty()
-    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack('HHHH', 24, 100, 0, 0))
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
-    process = subprocess.Popen([*PREVIEW, str(small_dir), '-o', str(tmp_path / 'tty.png')],
-                               stdout=subprocess.PIPE, stderr=follower, text=True, env=env)
-    os.close(follower)
-    output = b''
-    while True:
-        try:
-            data = os.read(leader, 4096)
-        except OSError:
-            break
-        if not data:
-            break
-        output += data
-    assert process.wait(120) == 0
-    text = output.decode(errors='replace')
+    code, text, _ = run_on_a_terminal([*PREVIEW, str(small_dir), '-o', str(tmp_path / 'tty.png')],
+                                      env=env)
+    assert code == 0
     assert f'{len(STEPS)}/{len(STEPS)}' in text and 'step' in text, text
 
 

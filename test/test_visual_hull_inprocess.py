@@ -21,7 +21,7 @@ from mpi08_ros.playback.ros_qos import qos_profile
 from mpi08_ros.tracking.messages import cloud_points, world_to_camera
 from mpi08_ros.tracking.visual_hull import VisualHullNode
 
-from ros_helpers import Graph, Listener, domain_id, stamp_ns
+from ros_helpers import Graph, Listener, domain_id, nodes_started_in, stamp_ns
 
 pytestmark = [pytest.mark.ros]
 CLOUD = '/mpi08/visual_hull'
@@ -73,18 +73,8 @@ class Feeder:
 @pytest.fixture
 def hull(graph):
     """Start a VisualHullNode in the graph with parameter overrides."""
-    started = []
-
-    def start(**parameters) -> VisualHullNode:
-        node = VisualHullNode(context=graph.context, parameter_overrides=[
-            Parameter(name, value=value) for name, value in parameters.items()])
-        graph.add(node)
-        node.start()
-        started.append(node)
-        return node
-    yield start
-    for node in started:
-        node.close()
+    yield from nodes_started_in(graph, lambda overrides: VisualHullNode(
+        context=graph.context, parameter_overrides=overrides))
 
 
 def running(node: VisualHullNode, feeder: Feeder, views, listener: Listener) -> None:

@@ -11,14 +11,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
-import sys
 import threading
 from collections.abc import MutableMapping, Sequence
 from pathlib import Path
 
 from ..options import PLAYBACK_PARAMETERS, Option, describe_value
 from ._common import EXIT_ERROR
+from ._ros import created_node, node_main, ros_session
 
 
 def _default_text(option: Option) -> str:
@@ -68,65 +67,38 @@ def configure_fastdds(environ: MutableMapping[str, str] = os.environ) -> str | N
 
 def run(argv: list[str]) -> int:
     """Start rclpy and the node, spin until the take ends or a signal arrives."""
-    import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    from ..errors import Mpi08Error, OptionError
     from ..playback.node import NODE_NAME, PlaybackNode, name_os_thread
 
-    # Our own handlers, so that a signal lets the current frame finish and the
-    # recording close before rclpy shuts down.
-    stop = threading.Event()
     configure_fastdds()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    node = None
-    executor = None
-    spinner = None
-    try:
-        try:
-            node = PlaybackNode(stop=stop)
-        except OptionError as exc:
-            logger.error(f'parameter {exc.name}: {exc.problem}')
-            return EXIT_ERROR
-        except Mpi08Error as exc:
-            logger.error(str(exc))
+    with ros_session(argv, NODE_NAME) as (stop, logger), \
+            created_node(lambda: PlaybackNode(stop=stop), logger) as node:
+        if node is None:
             return EXIT_ERROR
         # Services and parameters are served by a thread that sleeps in rcl_wait until a
         # request comes; the main thread only waits (signals interrupt that wait at once).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+
         def spin() -> None:
             name_os_thread('mpi08-executor')
             executor.spin()
         spinner = threading.Thread(target=spin, name='executor', daemon=True)
         spinner.start()
-        node.start()
-        while not stop.is_set() and not node.done.wait(0.25):
-            pass
-        return node.close()
-    finally:
-        if executor is not None:
+        try:
+            node.start()
+            while not stop.is_set() and not node.done.wait(0.25):
+                pass
+            return node.close()
+        finally:
             executor.shutdown()
-        if spinner is not None:
             spinner.join()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for signum in (signal.SIGINT, signal.SIGTERM):  # the work is done: exit quietly
-            signal.signal(signum, signal.SIG_IGN)
 
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point."""
-    from rclpy.utilities import remove_ros_args
-
-    argv = list(sys.argv if argv is None else argv)
-    parser().parse_args(remove_ros_args(argv)[1:])  # --help, or a usage error (exit 2)
-    sys.exit(run(argv))
+    node_main(parser(), run, argv)
 
 
 if __name__ == '__main__':

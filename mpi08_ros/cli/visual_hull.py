@@ -11,12 +11,10 @@ in one line and exits 1.
 from __future__ import annotations
 
 import argparse
-import signal
-import sys
-import threading
 
 from ..options import VISUAL_HULL_PARAMETERS
 from ._common import EXIT_ERROR
+from ._ros import created_node, node_main, ros_session
 from .playback import parameter_table
 
 
@@ -34,29 +32,13 @@ def parser() -> argparse.ArgumentParser:
 
 def run(argv: list[str]) -> int:
     """Start rclpy and the node; spin until a signal arrives (or the node fails)."""
-    import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
-    from ..errors import Mpi08Error, OptionError
     from ..tracking.visual_hull import NODE_NAME, VisualHullNode
 
-    # Our own handlers: a signal lets the frame being carved finish and the summary
-    # go out before rclpy shuts down.
-    stop = threading.Event()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    logger = rclpy.logging.get_logger(NODE_NAME)
-    node = None
-    try:
-        try:
-            node = VisualHullNode(stop=stop)
-        except OptionError as exc:
-            logger.error(f'parameter {exc.name}: {exc.problem}')
-            return EXIT_ERROR
-        except Mpi08Error as exc:
-            logger.error(str(exc))
+    with ros_session(argv, NODE_NAME) as (stop, logger), \
+            created_node(lambda: VisualHullNode(stop=stop), logger) as node:
+        if node is None:
             return EXIT_ERROR
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -67,21 +49,11 @@ def run(argv: list[str]) -> int:
         except ExternalShutdownException:
             pass
         return node.close()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for signum in (signal.SIGINT, signal.SIGTERM):  # the work is done: exit quietly
-            signal.signal(signum, signal.SIG_IGN)
 
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point."""
-    from rclpy.utilities import remove_ros_args
-
-    argv = list(sys.argv if argv is None else argv)
-    parser().parse_args(remove_ros_args(argv)[1:])  # --help, or a usage error (exit 2)
-    sys.exit(run(argv))
+    node_main(parser(), run, argv)
 
 
 if __name__ == '__main__':

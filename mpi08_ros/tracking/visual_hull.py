@@ -64,6 +64,7 @@ from ..options import (
     VISUAL_HULL_PARAMETERS,
     VOXEL_SIZE,
     WAIT_FOR_SUBSCRIBERS_TIMEOUT,
+    check_fields,
 )
 from ..playback.parameters import declare_options
 from ..playback.ros_qos import qos_profile
@@ -111,8 +112,7 @@ class HullConfig:
     wait_for_subscribers_timeout: float = WAIT_FOR_SUBSCRIBERS_TIMEOUT.default
 
     def __post_init__(self) -> None:
-        for option in VISUAL_HULL_PARAMETERS:
-            object.__setattr__(self, option.name, option.check(getattr(self, option.name)))
+        check_fields(self, VISUAL_HULL_PARAMETERS)
         if len(set(self.views)) != len(self.views):
             raise HULL_VIEWS.error(f'{list(self.views)} names a view more than once')
 

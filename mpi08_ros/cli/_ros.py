@@ -1,0 +1,67 @@
+"""What the two node commands (``playback``, ``visual_hull``) share: rclpy started with our
+own signal handlers, one-line start-up errors, a quiet exit, ``--help`` before ROS."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, NoReturn, TypeVar
+
+from ..errors import Mpi08Error, OptionError
+
+NodeT = TypeVar('NodeT')
+
+
+@contextmanager
+def ros_session(argv: Sequence[str], node_name: str) -> Iterator[tuple[threading.Event, Any]]:
+    """rclpy initialised from ``argv`` with our SIGINT/SIGTERM handlers: a signal sets the
+    yielded event (so the node finishes its frame and closes its outputs before rclpy
+    shuts down) instead of raising. Yields ``(stop, logger)``; shuts rclpy down at the end
+    and ignores later signals (the work is done: exit quietly)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    stop = threading.Event()
+    rclpy.init(args=list(argv), signal_handler_options=SignalHandlerOptions.NO)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    try:
+        yield stop, rclpy.logging.get_logger(node_name)
+    finally:
+        rclpy.try_shutdown()
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN)
+
+
+@contextmanager
+def created_node(build: Callable[[], NodeT], logger: Any) -> Iterator[NodeT | None]:
+    """The node built by ``build``, destroyed at the end; or None after logging why it
+    cannot start, in one line (a bad parameter names itself; a bad take names the file
+    and line)."""
+    node = None
+    try:
+        node = build()
+    except OptionError as exc:
+        logger.error(f'parameter {exc.name}: {exc.problem}')
+    except Mpi08Error as exc:
+        logger.error(str(exc))
+    try:
+        yield node
+    finally:
+        if node is not None:
+            node.destroy_node()  # type: ignore[attr-defined]
+
+
+def node_main(parser: argparse.ArgumentParser, run: Callable[[list[str]], int],
+              argv: Sequence[str] | None = None) -> NoReturn:
+    """Entry point of a node command: ``--help`` and usage errors (exit 2) from the
+    non-ROS arguments, then ``run`` with the whole command line (ROS arguments too)."""
+    from rclpy.utilities import remove_ros_args
+
+    args = list(sys.argv if argv is None else argv)
+    parser.parse_args(remove_ros_args(args)[1:])
+    sys.exit(run(args))
