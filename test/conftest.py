@@ -87,3 +87,11 @@ def ros_env():
     env['RCUTILS_COLORIZED_OUTPUT'] = '0'
     env['PYTHONUNBUFFERED'] = '1'
     return env
+
+
+def pytest_collection_modifyitems(config, items):
+    """Modules with slow tests (node processes, colcon) first, in their own order: with one
+    worker per core the long multi-process tests then start early and the many short tests
+    fill the end, rather than one long test running alone at the end."""
+    slow_modules = {item.module.__name__ for item in items if item.get_closest_marker('slow')}
+    items.sort(key=lambda item: item.module.__name__ not in slow_modules)
