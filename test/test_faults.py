@@ -84,15 +84,18 @@ def test_disk_full_during_recording(long_take, tmp_path, ros_env):
     assert list(out.parent.iterdir()) == []
 
 
-def subscriber(env, take_dir, frames, *topics):
-    """A subscriber process; ``.subscriptions`` is how many topics it subscribed."""
-    process = subprocess.Popen([sys.executable, str(SUBSCRIBER), str(take_dir), str(frames),
-                                *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               env=env, text=True)
-    ready = json.loads(process.stdout.readline())
-    assert ready['ready']
-    process.subscriptions = ready['subscriptions']
-    return process
+def subscribers(env, take_dir, frames, *topic_lists):
+    """One subscriber process per list of topic substrings, started at once (each takes a
+    second or two to import rclpy and open the take), returned once every one is ready;
+    ``.subscriptions`` is how many topics it subscribed."""
+    processes = [subprocess.Popen([sys.executable, str(SUBSCRIBER), str(take_dir), str(frames),
+                                   *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  env=env, text=True) for topics in topic_lists]
+    for process in processes:
+        ready = json.loads(process.stdout.readline())
+        assert ready['ready']
+        process.subscriptions = ready['subscriptions']
+    return processes
 
 
 def report(process, timeout=60) -> dict:
@@ -117,20 +120,21 @@ time.sleep(120)  # matched, never takes a message
 @pytest.mark.ros
 @pytest.mark.slow
 def test_a_slow_or_frozen_subscriber_does_not_stall_the_others(ros_env, tmp_path):
-    frames = 240  # 6 s
+    frames = 160  # 4 s
     take_dir = write_demo_take(tmp_path / 'take', small_options(frames=frames, width=640,
                                                                 height=480))
     stuck = subprocess.Popen([sys.executable, '-c', STUCK, '/mpi08/cam00/silhouette'],
                              stdout=subprocess.PIPE, env=ros_env, text=True)
-    frozen = subscriber(ros_env, take_dir, frames, 'cam00/silhouette')
-    healthy = subscriber(ros_env, take_dir, frames, 'imu', 'cam00', 'cam01')
+    frozen, healthy = subscribers(ros_env, take_dir, frames, ['cam00/silhouette'],
+                                  ['imu', 'cam00', 'cam01'])
     node = None
     try:
         assert stuck.stdout.readline().strip() == 'ready'
         # Every subscription of the three is matched by the node before the first frame.
         wanted = 1 + frozen.subscriptions + healthy.subscriptions
         node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=wanted)
-        time.sleep(4.0)  # mid-take: freeze a subscriber that was receiving
+        # Mid-take: freeze a subscriber that was receiving.
+        assert json.loads(frozen.stdout.readline()) == {'first': True}
         os.kill(frozen.pid, signal.SIGSTOP)
         assert node.wait(60) == 0, node.log
         counts = report(healthy)['counts']
@@ -150,7 +154,7 @@ def test_a_slow_or_frozen_subscriber_does_not_stall_the_others(ros_env, tmp_path
 def test_eight_subscribers_one_per_view_each_get_every_frame(ros_env, tmp_path):
     take_dir = write_demo_take(tmp_path / 'take', small_options(frames=80, views=tuple(range(8)),
                                                                 width=1004, height=1004))
-    processes = [subscriber(ros_env, take_dir, 80, f'cam{view:02d}/') for view in range(8)]
+    processes = subscribers(ros_env, take_dir, 80, *([f'cam{view:02d}/'] for view in range(8)))
     # Messages published before a subscriber is matched are lost (DDS), so the node
     # starts once its own publishers report all 16 subscriptions matched.
     node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=sum(

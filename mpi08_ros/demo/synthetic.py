@@ -258,7 +258,15 @@ def camera_matrices(view_index: int, count: int, width: int, height: int):
 
 
 def _fill_convex(mask: np.ndarray, points: np.ndarray) -> None:
-    """Set the pixels whose centres lie in the convex hull of 2-D points to 255."""
+    """Set the pixels whose centres lie in the convex hull of 2-D points to 255.
+
+    A centre (x, y) is inside a counter-clockwise polygon when it is left of (or on)
+    every edge a -> b: ``(bx - ax) * (y - ay) >= (by - ay) * (x - ax)``. The right side
+    is monotone in x, so each edge bounds every row to a prefix or a suffix of the
+    columns, found by binary search with the same floating-point comparisons as the
+    per-pixel test (the masks are bit-identical to it): O(rows x edges), not
+    O(rows x columns x edges).
+    """
     from scipy.spatial import ConvexHull
 
     hull = points[ConvexHull(points).vertices]
@@ -269,14 +277,22 @@ def _fill_convex(mask: np.ndarray, points: np.ndarray) -> None:
     right = min(int(np.floor(hull[:, 0].max())), width - 1)
     if top > bottom or left > right:
         return
-    ys = np.arange(top, bottom + 1, dtype=float)[:, None, None]
-    xs = np.arange(left, right + 1, dtype=float)[None, :, None]
-    a = hull
-    b = np.roll(hull, -1, axis=0)
-    # Inside a counter-clockwise polygon: left of (or on) every edge.
-    cross = (b[:, 0] - a[:, 0]) * (ys - a[:, 1]) - (b[:, 1] - a[:, 1]) * (xs - a[:, 0])
-    inside = np.all(cross >= 0, axis=2)
-    mask[top:bottom + 1, left:right + 1][inside] = 255
+    ys = np.arange(top, bottom + 1, dtype=float)
+    xs = np.arange(left, right + 1, dtype=float)
+    first = np.zeros(len(ys), dtype=np.intp)  # per row: the columns [first, end) are inside
+    end = np.full(len(ys), len(xs), dtype=np.intp)
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        row_side = (b[0] - a[0]) * (ys - a[1])
+        column_side = (b[1] - a[1]) * (xs - a[0])  # monotone in x
+        if b[1] > a[1]:  # non-decreasing: a prefix of the columns
+            end = np.minimum(end, np.searchsorted(column_side, row_side, side='right'))
+        elif b[1] < a[1]:  # non-increasing: a suffix
+            first = np.maximum(first, np.searchsorted(-column_side, -row_side, side='left'))
+        else:  # a horizontal edge: all columns or none
+            end = np.where(row_side >= column_side[0], end, 0)
+    columns = np.arange(len(xs))
+    inside = (columns >= first[:, None]) & (columns < end[:, None])
+    np.copyto(mask[top:bottom + 1, left:right + 1], 255, where=inside)
 
 
 def render_silhouette(body: Humanoid, vertices: np.ndarray, P: np.ndarray, width: int,
