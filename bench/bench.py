@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -23,6 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.live import CPU_LINE, Run, play  # noqa: E402
 from bench.naive_convert import naive_mask  # noqa: E402
+from bench.process import run_timed  # noqa: E402
 from bench.take import bench_take  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -46,20 +46,6 @@ def machine() -> list[str]:
     return [f'machine: {os.cpu_count()} cores, {model}, Python {platform.python_version()}',
             f'versions: rclpy {version("rclpy")}, numpy {np.__version__}, mcap '
             f'{getattr(mcap, "__version__", version("mcap"))}, zstandard {version("zstandard")}']
-
-
-def run_timed(args: list[str], env=None) -> tuple[float, int, str, float]:
-    """(seconds, peak RSS in MB, stdout, CPU seconds: user + system) of a whole process."""
-    began = time.monotonic()
-    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
-    _, status, usage = os.wait4(process.pid, 0)
-    seconds = time.monotonic() - began
-    out = process.stdout.read().decode()
-    err = process.stderr.read().decode()
-    process.returncode = os.waitstatus_to_exitcode(status)
-    if process.returncode != 0:
-        raise RuntimeError(f'{args[0]} failed: {err}')
-    return seconds, usage.ru_maxrss // 1024, out, usage.ru_utime + usage.ru_stime
 
 
 # --- 1. RLE decode ----------------------------------------------------------------------

@@ -5,7 +5,7 @@ A database of six MPI08-sized takes (4 to 8 views of 1004 x 1004 masks, 100 to
 cached in ``bench/.cache``. Each variant is a whole process, run ``RUNS`` times,
 interleaved; the table gives the median wall time with the spread (min..max),
 the CPU time of the process and its workers (steadier than wall time on a shared
-machine), and the peak RSS of the largest process.
+machine), and the peak RSS of the largest process (see ``bench/process.py``).
 The baselines are what a shell loop or GNU parallel does without ``--all``: one
 ``convert --take`` process per take, one or two at a time.
 
@@ -14,7 +14,6 @@ Run: ``python bench/bench_batch.py`` (``bench_batch()`` is called by bench.py).
 
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
 import subprocess
@@ -29,6 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.process import run_timed  # noqa: E402
 from bench.take import CACHE, SIZE, VIEWS, _streams  # noqa: E402
 from mpi08_ros.demo import synthetic, writers  # noqa: E402
 
@@ -81,13 +81,8 @@ def _run(commands: list[list[str]], parallel: int) -> tuple[float, float, int]:
     """(wall s, CPU s of the processes and their workers, peak RSS MB of any) of running
     ``commands`` as whole processes, ``parallel`` at a time."""
     def one(command: list[str]) -> tuple[float, int]:
-        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        _, status, usage = os.wait4(process.pid, 0)
-        error = process.stderr.read().decode()
-        process.stderr.close()
-        if os.waitstatus_to_exitcode(status) != 0:
-            raise RuntimeError(f'{command} failed: {error}')
-        return usage.ru_utime + usage.ru_stime, usage.ru_maxrss // 1024
+        _, peak_mb, _, cpu = run_timed(command, stdout=subprocess.DEVNULL)
+        return cpu, peak_mb
 
     began = time.monotonic()
     with ThreadPoolExecutor(parallel) as pool:
