@@ -8,7 +8,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 # --no-compile: byte-compiling every installed module costs 13 s of a 48 s install here;
 # Python compiles the modules it imports on first use instead.
-PIP := $(PY) -m pip --disable-pip-version-check --no-compile
+PIP_INSTALL := $(PY) -m pip --disable-pip-version-check install --no-compile
 RUNTIME_STAMP := $(VENV)/.runtime-installed
 DEV_STAMP := $(VENV)/.dev-installed
 DEMO_DIR ?= $(VENV)/cache/demo_take
@@ -22,12 +22,12 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(RUNTIME_STAMP): $(PY) requirements.txt setup.py setup.cfg package.xml
-	$(PIP) install --quiet -r requirements.txt
-	$(PIP) install --quiet --no-deps --use-pep517 -e .
+	$(PIP_INSTALL) --quiet -r requirements.txt
+	$(PIP_INSTALL) --quiet --no-deps --use-pep517 -e .
 	touch $@
 
 $(DEV_STAMP): $(RUNTIME_STAMP) requirements-dev.txt
-	$(PIP) install --quiet -r requirements-dev.txt
+	$(PIP_INSTALL) --quiet -r requirements-dev.txt
 	touch $@
 
 # Foxglove's own MCAP and ROS 2 readers (npm) for test/test_foxglove.py, from the lockfile.
