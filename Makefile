@@ -6,9 +6,7 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-# --no-compile: byte-compiling every installed module costs 13 s of a 48 s install here;
-# Python compiles the modules it imports on first use instead.
-PIP_INSTALL := $(PY) -m pip --disable-pip-version-check install --no-compile
+PIP_INSTALL := $(PY) -m pip --disable-pip-version-check install
 RUNTIME_STAMP := $(VENV)/.runtime-installed
 DEV_STAMP := $(VENV)/.dev-installed
 DEMO_DIR ?= $(VENV)/cache/demo_take
