@@ -21,9 +21,7 @@ from collections import deque
 from pathlib import Path
 from typing import Any, cast
 
-from rcl_interfaces.msg import (
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter

@@ -89,6 +89,7 @@ _TOPIC_TYPES = {'silhouette': 'sensor_msgs/msg/Image',
                 'camera_info': 'sensor_msgs/msg/CameraInfo',
                 'pose': 'geometry_msgs/msg/PoseStamped'}
 
+
 @dataclass(frozen=True)
 class HullConfig:
     """The node's parameters, read once (meanings in :data:`VISUAL_HULL_PARAMETERS`).
