@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import struct
 import sys
 import threading
@@ -128,9 +129,11 @@ def main() -> None:
     total = expected[0] if expected[0] > 0 else 0
     lost = {name: max(total - len(seen), 0) for name, seen in stamps.items()}
     print(json.dumps({'counts': dict(counts), 'lost': lost, 'arrivals': arrivals}), flush=True)
-    executor.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown()
+    # Exit at once: the report is out and nothing else is owed. rclpy's shutdown of the
+    # executor and the DDS participant has hung here under load (report printed, process
+    # still alive a minute later), which would only make the harness wait.
+    sys.stderr.flush()
+    os._exit(0)
 
 
 if __name__ == '__main__':
