@@ -844,3 +844,29 @@ def test_the_checker_catches_a_broken_writer(tmp_path, monkeypatch, mutation):
         expected = write_scenario(stream, compression='zstd', background=False, count=200)
     with pytest.raises(AssertionError):
         check_structure(path.read_bytes(), expected, compression='zstd')
+
+
+def test_close_stops_the_writer_thread_even_when_a_chunk_lock_was_left_held():
+    # Ctrl-C's KeyboardInterrupt can land in the caller right after it took a chunk's
+    # lock to help pack it (Python checks for signals after every call): the lock stays
+    # held for good. Closing (the abort path) must still stop the writer thread at once,
+    # not wait for that lock forever.
+    import threading
+    import time
+
+    writer = McapWriter(io.BytesIO(), chunk_size=64 << 10, background=True)
+    writer.start('ros2', 'writer test')
+    schema_id = writer.add_schema(IMU, 'ros2msg', schemas.message_definition(IMU).encode())
+    channel_id = writer.add_channel('/imu', 'cdr', schema_id, {})
+    release = threading.Event()
+    writer._queue.put(release.wait)  # keep the writer thread busy while the chunk is queued
+    for k in range(50):
+        writer.add_message(channel_id, BASE_NS + k, BASE_NS + k, payload(k, 1000))
+    stuck = writer._chunk
+    assert stuck.lock.acquire(blocking=False)  # what the interrupted caller leaves behind
+    writer.flush_chunk()
+    release.set()
+    began = time.monotonic()
+    writer.close()
+    assert time.monotonic() - began < 2.0
+    assert writer._thread is None

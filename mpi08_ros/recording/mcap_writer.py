@@ -205,6 +205,9 @@ class McapWriter:
         self._queue: queue.Queue | None = None
         self._thread: threading.Thread | None = None
         self._finished = False
+        # Set by close(): the writer thread stops at once, even while a chunk's lock is
+        # held by a caller that an exception (Ctrl-C's KeyboardInterrupt) left mid-pack.
+        self._closing = False
         if background:
             # One thread packs and writes in order; the caller helps it pack when it
             # falls behind (flush_chunk). Measured: a second packing thread of its own
@@ -222,7 +225,7 @@ class McapWriter:
             try:
                 if job is None:
                     return
-                if self._error is None:
+                if self._error is None and not self._closing:
                     job()
             except BaseException as exc:  # kept and raised on the caller's thread
                 self._error = exc
@@ -301,8 +304,16 @@ class McapWriter:
             chunk.checked = chunk.size
 
     def _pack(self, chunk: _Chunk, wait: bool = True) -> None:
-        """Pack ``chunk`` unless another thread has (or, without ``wait``, is doing it)."""
-        if not chunk.lock.acquire(blocking=wait):
+        """Pack ``chunk`` unless another thread has (or, without ``wait``, is doing it).
+
+        The writer thread waits in short steps: a KeyboardInterrupt raised in the caller
+        right after its ``acquire`` (Python checks for signals after each call) leaves the
+        lock held for good, and ``close`` must still be able to stop this thread."""
+        if wait:
+            while not chunk.lock.acquire(timeout=0.05):
+                if self._closing:
+                    return
+        elif not chunk.lock.acquire(blocking=False):
             return
         try:
             if chunk.packed is None:
@@ -312,6 +323,8 @@ class McapWriter:
 
     def _write_chunk(self, chunk: _Chunk) -> None:
         self._pack(chunk)
+        if self._closing:
+            return
         assert chunk.packed is not None
         compressed, crc = chunk.packed
         chunk.packed = None
@@ -509,8 +522,10 @@ class McapWriter:
             self._chunk_indexes.file.close()
 
     def close(self) -> None:
-        """Stop the background thread without writing a summary (after a failure)."""
+        """Stop the background thread without writing a summary (after a failure or an
+        interruption): what is still queued is dropped, not written."""
         self._finished = True
+        self._closing = True
         self._stop_thread()
         self._chunk_indexes.file.close()
 
