@@ -26,7 +26,6 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-from domains import next_domain_id
 
 BIN = Path(sys.executable).parent
 NODE = '/mpi08_playback'
@@ -256,10 +255,5 @@ def frame_topic_names(topics) -> list[str]:
     return [name for name, _, role in topics if role == 'frame']
 
 
-def domain_id() -> int:
-    """A domain id of its own for one test (and one worker running the suite)."""
-    return next_domain_id()
-
-
-__all__ = ['BIN', 'NODE', 'Graph', 'Listener', 'NodeProcess', 'domain_id', 'env_with',
+__all__ = ['BIN', 'NODE', 'Graph', 'Listener', 'NodeProcess', 'env_with',
            'frame_topic_names', 'make_topics', 'nodes_started_in', 'stamp_ns']

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import io
 import struct
+import threading
+import time
 import zlib
 from collections import Counter
 from dataclasses import dataclass, field
@@ -851,9 +853,6 @@ def test_close_stops_the_writer_thread_even_when_a_chunk_lock_was_left_held():
     # lock to help pack it (Python checks for signals after every call): the lock stays
     # held for good. Closing (the abort path) must still stop the writer thread at once,
     # not wait for that lock forever.
-    import threading
-    import time
-
     writer = McapWriter(io.BytesIO(), chunk_size=64 << 10, background=True)
     writer.start('ros2', 'writer test')
     schema_id = writer.add_schema(IMU, 'ros2msg', schemas.message_definition(IMU).encode())

@@ -16,7 +16,8 @@ from mpi08_ros.playback.node import PlaybackNode
 from mpi08_ros.playback.scheduler import PlayItem
 from mpi08_ros.playback.stats import PlaybackStats
 
-from ros_helpers import Graph, domain_id
+from domains import next_domain_id
+from ros_helpers import Graph
 
 
 @pytest.fixture(scope='module')
@@ -83,7 +84,7 @@ def test_a_frame_that_cannot_be_decoded_goes_back_to_the_pool(stream, monkeypatc
 @pytest.mark.ros
 def test_image_topics_keep_a_short_history_and_small_topics_qos_depth(stream):
     """What bounds the publisher's memory: keep last 10 images, qos_depth small messages."""
-    graph = Graph(domain_id())
+    graph = Graph(next_domain_id())
     try:
         node = graph.add(PlaybackNode(take=stream.take, context=graph.context,
                                       parameter_overrides=[]))

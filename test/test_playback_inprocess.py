@@ -23,7 +23,8 @@ from mpi08_ros.mapping import names
 from mpi08_ros.mapping.stream import TakeStream
 from mpi08_ros.playback.node import PlaybackNode
 
-from ros_helpers import NODE, Graph, Listener, domain_id, frame_topic_names, make_topics, \
+from domains import next_domain_id
+from ros_helpers import NODE, Graph, Listener, frame_topic_names, make_topics, \
     nodes_started_in, stamp_ns
 
 pytestmark = [pytest.mark.ros]
@@ -32,7 +33,7 @@ FRAME_NS = 25_000_000
 
 @pytest.fixture
 def graph():
-    graph = Graph(domain_id())
+    graph = Graph(next_domain_id())
     yield graph
     graph.close()
 
@@ -248,7 +249,7 @@ def test_bad_parameters_raise_an_option_error_naming_the_parameter(graph, take_d
 
 
 def test_a_bare_y_on_the_command_line_is_reported_with_the_allowed_values(take_dir):
-    graph = Graph(domain_id(), args=['--ros-args', '-p', 'up_axis:=y', '-p',
+    graph = Graph(next_domain_id(), args=['--ros-args', '-p', 'up_axis:=y', '-p',
                                      f'take_dir:={take_dir}'])
     try:
         with pytest.raises(OptionError) as caught:
@@ -261,7 +262,7 @@ def test_a_bare_y_on_the_command_line_is_reported_with_the_allowed_values(take_d
 
 @pytest.mark.parametrize('value', ['y_up', 'z_up'])
 def test_up_axis_values_from_the_command_line(take_dir, value):
-    graph = Graph(domain_id(), args=['--ros-args', '-p', f'up_axis:={value}', '-p',
+    graph = Graph(next_domain_id(), args=['--ros-args', '-p', f'up_axis:={value}', '-p',
                                      f'take_dir:={take_dir}', '-p', 'frame_prefix:=left_'])
     try:
         node = graph.add(PlaybackNode(context=graph.context))
@@ -278,7 +279,7 @@ def test_params_yaml_file(take_dir, tmp_path):
                       .replace('views: [0, 1, 2, 3]', 'views: [2]')
                       .replace('end_frame: -1', 'end_frame: 4')
                       .replace('rate: 1.0', 'rate: 4.0'))
-    graph = Graph(domain_id(), args=['--ros-args', '--params-file', str(params)])
+    graph = Graph(next_domain_id(), args=['--ros-args', '--params-file', str(params)])
     try:
         node = graph.add(PlaybackNode(context=graph.context))
         assert node.take.views == (2,) and (node.start_frame, node.end_frame) == (0, 4)

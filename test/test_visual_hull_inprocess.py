@@ -21,7 +21,8 @@ from mpi08_ros.playback.ros_qos import qos_profile
 from mpi08_ros.tracking.messages import cloud_points, world_to_camera
 from mpi08_ros.tracking.visual_hull import VisualHullNode
 
-from ros_helpers import Graph, Listener, domain_id, nodes_started_in, stamp_ns
+from domains import next_domain_id
+from ros_helpers import Graph, Listener, nodes_started_in, stamp_ns
 
 pytestmark = [pytest.mark.ros]
 CLOUD = '/mpi08/visual_hull'
@@ -34,7 +35,7 @@ def take(small_dir):
 
 @pytest.fixture
 def graph():
-    graph = Graph(domain_id())
+    graph = Graph(next_domain_id())
     yield graph
     graph.close()
 

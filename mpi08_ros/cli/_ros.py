@@ -9,11 +9,14 @@ import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from ..errors import Mpi08Error, OptionError
 
-NodeT = TypeVar('NodeT')
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+NodeT = TypeVar('NodeT', bound='Node')
 
 
 @contextmanager
@@ -53,7 +56,7 @@ def created_node(build: Callable[[], NodeT], logger: Any) -> Iterator[NodeT | No
         yield node
     finally:
         if node is not None:
-            node.destroy_node()  # type: ignore[attr-defined]
+            node.destroy_node()
 
 
 def node_main(parser: argparse.ArgumentParser, run: Callable[[list[str]], int],
