@@ -13,7 +13,7 @@ DEMO_DIR ?= $(VENV)/cache/demo_take
 DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
 DEMO_PREVIEW ?= $(VENV)/cache/demo_preview.png
 
-.PHONY: demo test bench soak stress fuzz venv clean
+.PHONY: demo test bench soak stress flake fuzz venv clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "mpi08_ros needs python3 >= 3.11")'
@@ -67,6 +67,13 @@ soak: $(DEV_STAMP)
 # The ROS tests 5 times in a row with both cores kept busy by two other processes.
 stress: $(DEV_STAMP) $(FOXGLOVE_MODULES)
 	bench/stress.sh 5
+
+# The whole suite from a fresh clone of HEAD, FLAKE_RUNS times (the last FLAKE_LOADED beside
+# two busy loops): the proof that make test does not flake. About 4-6 minutes a run.
+FLAKE_RUNS ?= 8
+FLAKE_LOADED ?= 4
+flake:
+	bench/flake.sh $(FLAKE_RUNS) $(FLAKE_LOADED)
 
 # The long fuzzing run: 100 000 examples per parser (about 20 minutes here).
 fuzz: $(DEV_STAMP)

@@ -34,12 +34,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'playback = mpi08_ros.cli.playback:main',
-            'convert = mpi08_ros.cli.convert:main',
-            'info = mpi08_ros.cli.info:main',
-            'make_demo_take = mpi08_ros.cli.make_demo_take:main',
-            'preview = mpi08_ros.cli.preview:main',
-            'visual_hull = mpi08_ros.cli.visual_hull:main',
+            'playback = mpi08_ros.cli.main:playback',
+            'convert = mpi08_ros.cli.main:convert',
+            'info = mpi08_ros.cli.main:info',
+            'make_demo_take = mpi08_ros.cli.main:make_demo_take',
+            'preview = mpi08_ros.cli.main:preview',
+            'visual_hull = mpi08_ros.cli.main:visual_hull',
         ],
     },
 )

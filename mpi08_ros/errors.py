@@ -46,3 +46,19 @@ class OutputError(Mpi08Error):
 
 class SchemaError(Mpi08Error):
     """A message type's definition is not installed (a broken ROS installation)."""
+
+
+class Interrupted(Exception):
+    """The work was stopped on request (SIGINT or SIGTERM), at a frame boundary.
+
+    Not an :class:`Mpi08Error`: nothing was wrong with the input. Whatever the work had
+    begun to write was removed before this was raised (a live recording is finalised
+    instead, see the playback node).
+
+    Attributes:
+        signum: the signal that asked for the stop (None if not a signal).
+    """
+
+    def __init__(self, signum: int | None = None) -> None:
+        self.signum = signum
+        super().__init__('interrupted')

@@ -44,15 +44,34 @@ def test_round_trip_through_rclpy(msg):
     assert deserialize_message(ours, type(msg)) == deserialize_message(theirs, type(msg))
 
 
-@pytest.mark.parametrize('msg', [Clock(clock=Time(sec=5, nanosec=7)),
-                                 Imu(header=Header(frame_id='abcdefg')),
-                                 CameraInfo(header=Header(frame_id='cam00'))],
-                         ids=lambda m: type(m).__name__)
-def test_byte_equal_where_rclpy_has_no_padding(msg):
-    # frame_ids chosen so that the string ends on an 8-byte boundary: no padding
-    # bytes for rclpy to leave uninitialised.
+def defined_bytes(data: bytes, padding: list[tuple[int, int]]) -> bytes:
+    """``data`` with its alignment padding cut out."""
+    kept, position = [], 0
+    for start, end in padding:
+        kept.append(data[position:start])
+        position = end
+    kept.append(data[position:])
+    return b''.join(kept)
+
+
+@pytest.mark.parametrize('msg', examples(), ids=lambda m: type(m).__name__)
+def test_byte_equal_to_rclpy_in_every_defined_byte(msg):
+    # rclpy leaves alignment padding uninitialised (it held 0x7f once, in CameraInfo
+    # with frame_id 'cam00'); every other byte must be the same.
     theirs = serialize_message(msg)
-    assert cdr.serialize(msg) == theirs + bytes(-len(theirs) % 4)
+    ours = cdr.serialize(msg)
+    padding = cdr.padding_ranges(msg)
+    assert ours[len(theirs):] == bytes(len(ours) - len(theirs))
+    assert defined_bytes(ours[:len(theirs)], padding) == defined_bytes(theirs, padding)
+    assert all(ours[start:end] == bytes(end - start) for start, end in padding)
+
+
+def test_padding_ranges_are_where_alignment_needs_them():
+    # CameraInfo: header (stamp 8 bytes, 'cam00' = 4 + 6 bytes) ends at payload byte 18,
+    # so 2 bytes pad the uint32 height to 20.
+    ranges = cdr.padding_ranges(CameraInfo(header=Header(frame_id='cam00')))
+    assert ranges[0] == (4 + 18, 4 + 20)
+    assert cdr.padding_ranges(Clock()) == []
 
 
 def test_padding_is_zero_and_output_deterministic():

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import re
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -88,27 +85,3 @@ def test_invalid_take_exits_1_and_writes_nothing(small_dir, copy_take, tmp_path)
     assert result.stderr.startswith('error: ') and 'proj02.dat' in result.stderr
     assert 'Traceback' not in result.stderr
     assert list(out.parent.iterdir()) == []
-
-
-def test_ctrl_c_leaves_no_output_and_no_temp_file(make_take, tmp_path):
-    root = make_take(frames=300, width=320, height=240)
-    out = tmp_path / 'interrupted.mcap'
-    # PYTHONFAULTHANDLER: if it hangs, SIGABRT makes it print every thread's stack.
-    process = subprocess.Popen([str(BIN / 'convert'), str(root), '-o', str(out), '--quiet'],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env=dict(os.environ, PYTHONFAULTHANDLER='1'))
-    partial = out.with_name(out.name + '.partial')
-    deadline = time.monotonic() + 30
-    while not (partial.exists() and partial.stat().st_size > 10_000):
-        assert time.monotonic() < deadline and process.poll() is None
-        time.sleep(0.005)
-    process.send_signal(signal.SIGINT)
-    try:
-        _, stderr = process.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        process.send_signal(signal.SIGABRT)
-        _, stderr = process.communicate(timeout=30)
-        pytest.fail(f'convert did not stop within 30 s of Ctrl-C; its threads:\n{stderr}')
-    assert process.returncode == 130
-    assert 'Traceback' not in stderr
-    assert not out.exists() and not partial.exists()

@@ -198,7 +198,7 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path, interrup
     else:
         process.terminate()  # a scheduler's cancel: SIGTERM to convert alone
     stdout, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
+    assert process.returncode == (130 if interrupt == 'ctrl_c' else 143), stderr
     assert stderr == 'error: interrupted\n'
     # The takes in progress (3000 frames each, just begun) were abandoned, not finished,
     # and neither they nor the take not yet started left anything.

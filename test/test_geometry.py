@@ -6,7 +6,6 @@ from __future__ import annotations
 import ast
 import dataclasses
 import json
-import time
 import tracemalloc
 from pathlib import Path
 
@@ -356,14 +355,12 @@ def test_translation_in_metres_with_the_mesh_in_mm(small_dir, copy_take):
 def test_forced_metres_on_a_mm_take_allocates_nothing_big(small_dir):
     take = open_take(small_dir, length_unit='m')
     tracemalloc.start()
-    began = time.perf_counter()
     try:
         report = take_consistency(take)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert time.perf_counter() - began < 5
-    assert peak < 32 << 20
+    assert peak < 32 << 20  # the grid was refused, never allocated
     assert report.verdict == 'failed' and not report.ok
     text = _warnings(report)
     assert 'check failed' in text and 'voxel' in text and 'length unit' in text

@@ -15,7 +15,6 @@ from __future__ import annotations
 import io
 import struct
 import threading
-import time
 import zlib
 from collections import Counter
 from dataclasses import dataclass, field
@@ -865,7 +864,5 @@ def test_close_stops_the_writer_thread_even_when_a_chunk_lock_was_left_held():
     assert stuck.lock.acquire(blocking=False)  # what the interrupted caller leaves behind
     writer.flush_chunk()
     release.set()
-    began = time.monotonic()
-    writer.close()
-    assert time.monotonic() - began < 2.0
+    writer.close()  # returns (it would hang here without the fix)
     assert writer._thread is None

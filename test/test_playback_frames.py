@@ -112,6 +112,17 @@ def test_stats_percentiles_from_the_histogram_match_numpy_within_two_percent():
     assert stats.frames == len(lateness) and stats.late_frames == 1
 
 
+def test_achieved_fps_excludes_paused_time_and_stepped_frames():
+    stats = PlaybackStats(late_threshold=0.0125)
+    for k in range(20):  # rate 4: 160 frames/s
+        stats.record(k / 160, k / 160)
+    pause = 0.5  # then 20 more after a pause; the first of them is not continuous
+    for k in range(20, 40):
+        stats.record(k / 160 + pause, k / 160 + pause, continuous=k != 20)
+    assert stats.intervals == 38
+    assert stats.achieved_fps() == pytest.approx(160.0)
+
+
 def test_stats_pass_lines_cover_their_own_frames():
     stats = PlaybackStats(late_threshold=0.0125)
     for k in range(40):  # 1 ms late

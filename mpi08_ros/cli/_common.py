@@ -1,7 +1,9 @@
 """What every command shares: the one error boundary, exit codes, option flags.
 
 Exit codes: 0 success, 1 invalid take, refused option or failed output (one plain
-line on stderr, no traceback), 2 usage (argparse), 130 interrupted. Only
+line on stderr, no traceback), 2 usage (argparse), 130 interrupted by SIGINT (Ctrl-C),
+143 by SIGTERM (``timeout``, SLURM's ``scancel``, systemd), with nothing left of the
+output. Only
 :class:`~mpi08_ros.errors.Mpi08Error` becomes a one-line error: any other exception
 is a bug and keeps its traceback.
 """
@@ -14,8 +16,9 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from ..dataset import DatasetWarning
-from ..errors import Mpi08Error, OptionError
+from ..errors import Interrupted, Mpi08Error, OptionError
 from ..options import OPTIONS, Option, StreamOptions, TakeOptions
+from . import startup
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -45,11 +48,15 @@ def run_main(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace]
     """Parse (usage errors exit 2), run, and turn our errors into one line and exit 1."""
     args = parser.parse_args(argv)
     try:
+        startup.checkpoint()  # a signal during the start-up imports
         return run(args)
     except Mpi08Error as exc:
         print_error(describe_error(exc))
         return EXIT_ERROR
-    except KeyboardInterrupt:
+    except Interrupted:
+        print_error('interrupted')
+        return startup.exit_code()
+    except KeyboardInterrupt:  # main() called from Python, without our handlers
         print_error('interrupted')
         return EXIT_INTERRUPTED
 

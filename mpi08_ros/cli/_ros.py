@@ -4,7 +4,6 @@ own signal handlers, one-line start-up errors, a quiet exit, ``--help`` before R
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -12,6 +11,7 @@ from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from ..errors import Mpi08Error, OptionError
+from . import startup
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -21,23 +21,19 @@ NodeT = TypeVar('NodeT', bound='Node')
 
 @contextmanager
 def ros_session(argv: Sequence[str], node_name: str) -> Iterator[tuple[threading.Event, Any]]:
-    """rclpy initialised from ``argv`` with our SIGINT/SIGTERM handlers: a signal sets the
-    yielded event (so the node finishes its frame and closes its outputs before rclpy
-    shuts down) instead of raising. Yields ``(stop, logger)``; shuts rclpy down at the end
-    and ignores later signals (the work is done: exit quietly)."""
+    """rclpy initialised from ``argv`` without its own signal handlers: SIGINT and SIGTERM
+    keep setting the command's stop flag (:data:`mpi08_ros.cli.startup.STOP`, installed
+    before the imports), so the node finishes its frame and closes its outputs before
+    rclpy shuts down. Yields ``(stop, logger)``; shuts rclpy down at the end."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = threading.Event()
+    startup.install()  # a no-op from the console scripts; main() called from Python
     rclpy.init(args=list(argv), signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
     try:
-        yield stop, rclpy.logging.get_logger(node_name)
+        yield startup.STOP, rclpy.logging.get_logger(node_name)
     finally:
         rclpy.try_shutdown()
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, signal.SIG_IGN)
 
 
 @contextmanager

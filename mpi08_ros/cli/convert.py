@@ -31,6 +31,7 @@ from ..options import (
     TAKE,
 )
 from ..recording.outputs import describe_write_error
+from . import startup
 from ._common import (
     EXIT_ERROR,
     EXIT_OK,
@@ -152,10 +153,15 @@ def run(args: argparse.Namespace) -> int:
     start, end = frame_range(take.num_frames, args.start_frame, args.end_frame)
     frames = end - start + 1
     bar = _progress_bar(frames, args.quiet)
+
+    def progress(done: int) -> None:
+        startup.checkpoint()  # a stop asked for: convert_take removes what it wrote
+        if bar is not None:
+            bar.update(1)
     began = time.monotonic()
     try:
-        summary = convert_take(take, Path(args.output), options,
-                               progress=(lambda done: bar.update(1)) if bar else None)
+        startup.checkpoint()
+        summary = convert_take(take, Path(args.output), options, progress=progress)
     finally:
         if bar is not None:
             bar.close()
@@ -285,7 +291,7 @@ def _run_all(args: argparse.Namespace) -> int:
     display = _BatchDisplay(listings, args.quiet, frames_of)
     began = time.monotonic()
     try:
-        outcomes = convert_all(jobs, workers, display.event)
+        outcomes = convert_all(jobs, workers, display.event, stop=startup.STOP)
     finally:
         display.close()
     seconds = time.monotonic() - began

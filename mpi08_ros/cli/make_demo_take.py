@@ -17,6 +17,7 @@ from pathlib import Path
 from ..errors import OutputError
 from ..options import RLE_LAYOUTS, RLE_ORDERS
 from ..recording.outputs import describe_write_error
+from . import startup
 from ._common import EXIT_OK, run_main, views_argument
 
 #: Marks a directory written by make_demo_take (so a rerun may replace it).
@@ -80,7 +81,9 @@ def write_take(out: Path, options) -> None:
     staging = out.with_name(f'{out.name}.{os.getpid()}.partial')
     previous = out.with_name(f'{out.name}.{os.getpid()}.previous')
     try:
-        write_demo_take(staging, options)  # creates missing parent directories
+        # creates missing parent directories; a stop asked for ends it at the next frame
+        write_demo_take(staging, options, progress=startup.checkpoint)
+        startup.checkpoint()
         (staging / MARKER).write_text('written by mpi08_ros make_demo_take\n')
         if out.exists():
             out.rename(previous)

@@ -13,6 +13,7 @@ import argparse
 import sys
 
 from ..options import FRAME
+from . import startup
 from ._common import EXIT_OK, add_option, add_take_arguments, open_take_from_args, \
     print_warnings, run_main
 
@@ -54,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     bar = _progress_bar(len(STEPS), args.quiet)
 
     def step(name: str) -> None:
+        if name != 'write':  # once written, the preview is done: a stop changes nothing
+            startup.checkpoint()  # a stop asked for: the PNG's .partial is removed
         if bar is not None:
             bar.set_postfix_str(name, refresh=False)
             bar.update(1)

@@ -10,6 +10,7 @@ MPI08. The same generator writes the variants the tests need.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -328,8 +329,13 @@ def sensor_orientations(times: np.ndarray, joint_ids) -> dict[str, np.ndarray]:
     return out
 
 
-def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -> Path:
+def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions(), *,
+                    progress: Callable[[str], None] | None = None) -> Path:
     """Write the synthetic take under ``out_dir`` in the database's folder layout.
+
+    ``progress(what)`` is called after each file and each rendered silhouette frame; an
+    exception it raises (e.g. :class:`~mpi08_ros.errors.Interrupted`) stops the writing
+    (the caller removes the partly written directory).
 
     Layout::
 
@@ -342,6 +348,7 @@ def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -
         ``out_dir``.
     """
     out = Path(out_dir)
+    done = progress or (lambda what: None)
     style = writers.TextStyle(options.newline, options.separator)
     inputs = out / 'InputFiles'
     projections = inputs / 'ProjectionMatrices'
@@ -356,6 +363,7 @@ def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -
               for _, joint_id, parent, position, axis, ball in JOINTS]
     writers.write_mesh(inputs / 'MeshModel.dat', body.vertices * s, body.faces, body.skin_ids,
                        body.skin_weights, joints, face_base=options.face_base, style=style)
+    done('mesh')
 
     times = np.arange(options.frames) / options.fps
     joint_ids = [joint for _, joint in SENSORS]
@@ -365,6 +373,7 @@ def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -
                             ('SensorOrisTaSaOnlyGlobal', 'global')):
         writers.write_sensors(priors / f'{prefix}_{options.take_id}.dat',
                               list(options.sensor_entries), variants[variant], style=style)
+        done(prefix)
 
     poses = [posed_vertices(body, pose(t)) * s for t in times]
     all_views = list(options.views) + ([options.uncalibrated_view]
@@ -376,8 +385,10 @@ def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -
         P = np.hstack([K, np.zeros((3, 1))]) @ M
         if view in options.views:
             writers.write_projection(projections / f'proj{view:02d}.dat', P, K, M, style=style)
-        masks = [render_silhouette(body, vertices, P, options.width, options.height)
-                 for vertices in poses]
+        masks = []
+        for vertices in poses:
+            masks.append(render_silhouette(body, vertices, P, options.width, options.height))
+            done(f'view {view:02d} frame {len(masks) - 1}')
         streams = writers.encode_masks(masks, options.rle_layout, options.rle_order)
         stem = f'MPI_{options.take_id}_{int(options.fps)}_{view:02d}'
         if options.mat_version is not None:
@@ -387,6 +398,7 @@ def write_demo_take(out_dir: Path | str, options: DemoOptions = DemoOptions()) -
         if options.write_dat:
             writers.write_silhouettes_dat(silhouettes / f'{stem}.dat', streams, options.height,
                                           options.width, options.fps, style=style)
+        done(f'view {view:02d}')
     return out
 
 

@@ -46,15 +46,19 @@ _ARRAY_CODES = {'B': 'B', 'b': 'b', 'f': 'f', 'd': 'd', 'h': 'h', 'H': 'H', 'i':
 class CdrWriter:
     """Append-only CDR buffer; alignment is relative to the end of the header."""
 
-    __slots__ = ('buffer',)
+    __slots__ = ('buffer', 'padding')
 
-    def __init__(self) -> None:
+    def __init__(self, track_padding: bool = False) -> None:
         self.buffer = bytearray(ENCAPSULATION)
+        #: (start, end) byte ranges of alignment padding, when tracked.
+        self.padding: list[tuple[int, int]] | None = [] if track_padding else None
 
     def align(self, size: int) -> None:
         """Zero-pad to a multiple of ``size`` bytes from the start of the payload."""
         pad = -(len(self.buffer) - _HEADER) % size
         if pad:
+            if self.padding is not None:
+                self.padding.append((len(self.buffer), len(self.buffer) + pad))
             self.buffer += bytes(pad)
 
     def primitive(self, fmt: str, size: int, value) -> None:
@@ -204,6 +208,16 @@ def serialize(msg) -> bytes:
     writer = CdrWriter()
     _encode_into(writer, msg, _plan(type(msg)))
     return _pad_to_wire(writer.buffer)
+
+
+def padding_ranges(msg) -> list[tuple[int, int]]:
+    """The (start, end) byte ranges of a message's CDR alignment padding (header
+    included in the offsets): the bytes ``rclpy.serialization.serialize_message`` leaves
+    uninitialised, so a comparison with its output must skip them."""
+    writer = CdrWriter(track_padding=True)
+    _encode_into(writer, msg, _plan(type(msg)))
+    assert writer.padding is not None
+    return writer.padding
 
 
 def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:

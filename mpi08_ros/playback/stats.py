@@ -89,6 +89,11 @@ class PlaybackStats:
         return self._all.frames
 
     @property
+    def intervals(self) -> int:
+        """Gaps between consecutive frames spent playing (a pause or step breaks one)."""
+        return self._all.intervals
+
+    @property
     def late_frames(self) -> int:
         """Frames that began later than the threshold after their deadline."""
         return self._all.late

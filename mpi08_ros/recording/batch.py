@@ -10,11 +10,13 @@ provenance matches (the same source files by sha256 and the same
 :func:`~mpi08_ros.recording.convert.output_options`, written by this version) is
 skipped unless ``force``.
 
-Signals: workers ignore SIGINT (a Ctrl-C reaches the whole process group); the
-parent, on SIGINT or SIGTERM, sends every worker SIGTERM, which aborts its
-conversion (its ``OUT.partial`` is removed), waits for them, removes what a
-killed worker may have left and re-raises ``KeyboardInterrupt``. A worker whose
-parent died (SIGKILL) notices it at its next frame and aborts likewise.
+Signals are flags, never exceptions raised into arbitrary code: in a worker, SIGINT
+(a Ctrl-C reaches the whole process group) and SIGTERM set its stop flag, and its
+conversion stops at the next frame and removes its ``OUT.partial``. The parent is
+given a ``stop`` event (the command's); once it is set, the parent sends every worker
+SIGTERM, waits for them, removes what a killed worker may have left and raises
+:class:`~mpi08_ros.errors.Interrupted`. A worker whose parent died (SIGKILL) notices it
+at its next frame and aborts likewise.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 
 from .. import __version__
 from ..dataset import frame_range, open_take, take_source_files
-from ..errors import Mpi08Error
+from ..errors import Interrupted, Mpi08Error
 from ..mapping.description import file_entries
 from ..options import TakeOptions
 from .convert import ConvertOptions, convert_take, output_options
@@ -155,11 +157,13 @@ class ParentGone(Exception):
 
 
 def run_job(job: BatchJob, report: Callable[[str, Any], None],
-            parent: int | None = None) -> TakeOutcome:
+            parent: int | None = None, stop: threading.Event | None = None) -> TakeOutcome:
     """Skip or convert one take; ``report(kind, value)`` is called with ``warnings``
     (list of str), ``frames`` (the frames to convert) and ``progress`` (frames done).
     With ``parent`` (a process id), the conversion stops with :class:`ParentGone` at
-    the first frame after that process has died.
+    the first frame after that process has died; once ``stop`` is set, with
+    :class:`~mpi08_ros.errors.Interrupted` at the next frame (nothing is left of the
+    output either way).
 
     Raises:
         Mpi08Error: the take cannot be read or its output written.
@@ -177,6 +181,8 @@ def run_job(job: BatchJob, report: Callable[[str, Any], None],
 
     def progress(done: int) -> None:
         nonlocal last
+        if stop is not None and stop.is_set():
+            raise Interrupted()
         if parent is not None and os.getppid() != parent:
             raise ParentGone(f'the parent process {parent} died')
         now = time.monotonic()
@@ -191,25 +197,20 @@ def run_job(job: BatchJob, report: Callable[[str, Any], None],
                        seconds=time.monotonic() - began, fps=take.fps)
 
 
-def _interrupted(signum: int, frame: Any) -> None:
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one interruption: the cleanup runs
-    raise KeyboardInterrupt
-
-
 def _work(job: BatchJob, conn: multiprocessing.connection.Connection, parent: int) -> None:
     """A worker process of ``parent``: one take, its reports and outcome sent on ``conn``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; it sends SIGTERM
-    signal.signal(signal.SIGTERM, _interrupted)
+    stop = threading.Event()
+    for signum in _STOP_SIGNALS:  # a flag: the conversion stops at its next frame
+        signal.signal(signum, lambda *_: stop.set())
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked by the fork
     try:
         try:
-            outcome = run_job(job, lambda kind, value: conn.send((kind, value)), parent)
+            outcome = run_job(job, lambda kind, value: conn.send((kind, value)), parent, stop)
         except Mpi08Error as exc:
             outcome = TakeOutcome(job.take_id, 'failed', job.out_path, error=job.describe(exc))
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         conn.send(('outcome', outcome))
-    except (KeyboardInterrupt, BrokenPipeError, ParentGone):
-        # Stopped by the parent, or the parent is gone: convert_take removed OUT.partial.
+    except (Interrupted, BrokenPipeError, ParentGone):
+        # Stopped, or the parent is gone: convert_take removed OUT.partial.
         os._exit(130)
     finally:
         conn.close()
@@ -272,52 +273,29 @@ def _exit_reason(process: Any) -> str:
     return f'its worker process exited with code {code} without a result (see above)'
 
 
-@contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
-    """SIGTERM raises KeyboardInterrupt in the parent while workers run (a scheduler's
-    cancel then stops as cleanly as Ctrl-C)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, interrupt)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def _stop(workers: Sequence[_Worker]) -> None:
     """Abort every worker (SIGTERM, then SIGKILL after STOP_TIMEOUT) and remove the
     temporary files they leave."""
-    main = threading.current_thread() is threading.main_thread()
-    if main:  # a second Ctrl-C must not cut the cleanup short
-        previous = {sig: signal.signal(sig, signal.SIG_IGN)
-                    for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        for worker in workers:
-            if worker.process.is_alive():
-                worker.process.terminate()
-        deadline = time.monotonic() + STOP_TIMEOUT
-        for worker in workers:
-            worker.process.join(max(0.0, deadline - time.monotonic()))
-            if worker.process.is_alive():
-                worker.process.kill()
-                worker.process.join()
-            worker.conn.close()
-            remove_partial(worker.job.out_path)
-    finally:
-        if main:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
+    for worker in workers:
+        if worker.process.is_alive():
+            worker.process.terminate()
+    deadline = time.monotonic() + STOP_TIMEOUT
+    for worker in workers:
+        worker.process.join(max(0.0, deadline - time.monotonic()))
+        if worker.process.is_alive():
+            worker.process.kill()
+            worker.process.join()
+        worker.conn.close()
+        remove_partial(worker.job.out_path)
+
+
+#: Seconds between the parent's looks at its ``stop`` event while it waits for workers.
+STOP_POLL_INTERVAL = 0.05
 
 
 def convert_all(jobs: Sequence[BatchJob], workers: int,
-                on_event: Callable[[str, str, Any], None] = lambda kind, take, value: None
-                ) -> list[TakeOutcome]:
+                on_event: Callable[[str, str, Any], None] = lambda kind, take, value: None,
+                stop: threading.Event | None = None) -> list[TakeOutcome]:
     """Convert ``jobs`` with at most ``workers`` processes at a time, in order of start.
 
     ``on_event(kind, take_id, value)`` is called in this process for ``started``
@@ -329,8 +307,8 @@ def convert_all(jobs: Sequence[BatchJob], workers: int,
         The outcomes, in the order the takes finished.
 
     Raises:
-        KeyboardInterrupt: on SIGINT or SIGTERM, after every worker was stopped and
-            no ``OUT.partial`` is left.
+        Interrupted: ``stop`` was set (e.g. by SIGINT or SIGTERM); every worker was
+            stopped and no ``OUT.partial`` is left.
     """
     if workers < 1:
         raise ValueError(f'workers must be >= 1, got {workers}')
@@ -338,45 +316,47 @@ def convert_all(jobs: Sequence[BatchJob], workers: int,
     pending = deque(jobs)
     running: dict[str, _Worker] = {}
     outcomes: list[TakeOutcome] = []
-    with _sigterm_interrupts():
-        try:
-            while pending or running:
-                while pending and len(running) < workers:
-                    job = pending.popleft()
-                    receive, send = context.Pipe(duplex=False)
-                    process = context.Process(target=_work, args=(job, send, os.getpid()),
-                                              name=f'convert {job.take_id}', daemon=True)
-                    running[job.take_id] = _Worker(job, process, receive)
-                    sys.stdout.flush()  # a forked child must not write this again
-                    sys.stderr.flush()
-                    with _signals_blocked():
-                        process.start()
-                    send.close()
-                    on_event('started', job.take_id, None)
-                waitables: dict[Any, _Worker] = {}
-                for worker in running.values():
-                    waitables[worker.conn] = worker
-                    waitables[worker.process.sentinel] = worker
-                for ready in multiprocessing.connection.wait(list(waitables)):
-                    worker = waitables[ready]
-                    if worker.job.take_id not in running:
-                        continue  # both its pipe and its sentinel were ready
-                    _receive(worker, on_event)
-                    if worker.closed:
-                        worker.process.join()
-                        del running[worker.job.take_id]
-                        worker.conn.close()
-                        outcome = worker.outcome
-                        if outcome is None:
-                            remove_partial(worker.job.out_path)
-                            outcome = TakeOutcome(worker.job.take_id, 'failed',
-                                                  worker.job.out_path,
-                                                  error=_exit_reason(worker.process))
-                        outcomes.append(outcome)
-                        on_event('finished', worker.job.take_id, outcome)
-        except BaseException:
-            _stop(list(running.values()))
-            raise
+    try:
+        while pending or running:
+            if stop is not None and stop.is_set():
+                raise Interrupted()
+            while pending and len(running) < workers:
+                job = pending.popleft()
+                receive, send = context.Pipe(duplex=False)
+                process = context.Process(target=_work, args=(job, send, os.getpid()),
+                                          name=f'convert {job.take_id}', daemon=True)
+                running[job.take_id] = _Worker(job, process, receive)
+                sys.stdout.flush()  # a forked child must not write this again
+                sys.stderr.flush()
+                with _signals_blocked():
+                    process.start()
+                send.close()
+                on_event('started', job.take_id, None)
+            waitables: dict[Any, _Worker] = {}
+            for worker in running.values():
+                waitables[worker.conn] = worker
+                waitables[worker.process.sentinel] = worker
+            for ready in multiprocessing.connection.wait(list(waitables),
+                                                         timeout=STOP_POLL_INTERVAL):
+                worker = waitables[ready]
+                if worker.job.take_id not in running:
+                    continue  # both its pipe and its sentinel were ready
+                _receive(worker, on_event)
+                if worker.closed:
+                    worker.process.join()
+                    del running[worker.job.take_id]
+                    worker.conn.close()
+                    outcome = worker.outcome
+                    if outcome is None:
+                        remove_partial(worker.job.out_path)
+                        outcome = TakeOutcome(worker.job.take_id, 'failed',
+                                              worker.job.out_path,
+                                              error=_exit_reason(worker.process))
+                    outcomes.append(outcome)
+                    on_event('finished', worker.job.take_id, outcome)
+    except BaseException:
+        _stop(list(running.values()))
+        raise
     return outcomes
 
 
