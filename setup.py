@@ -1,15 +1,37 @@
 import os
+import sys
 from glob import glob
 
 from setuptools import Extension, find_packages, setup
 
 package_name = 'mpi08_ros'
+#: The version, written here only: the package reads it from the installed metadata and a
+#: test checks that package.xml agrees.
+version = '0.1.0'
+#: The verbs of ``mpi08`` (mpi08_ros/cli/main.py).
+VERBS = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull')
+
+
+def console_scripts() -> list[str]:
+    """``mpi08`` always; one executable per verb only in a ROS workspace.
+
+    ``ros2 run mpi08_ros <verb>`` looks for executables in ``lib/mpi08_ros/``, where colcon
+    installs them (it runs ``setup.py install`` or ``develop``; setup.cfg names the
+    directory). A pip install (a wheel, PEP 517) puts scripts on the virtualenv's PATH,
+    where bare ``convert`` and ``info`` would hide ImageMagick's and GNU's: there it gets
+    ``mpi08`` alone, whose verbs are the same names (as rosbags ships ``rosbags-convert``).
+    """
+    scripts = ['mpi08 = mpi08_ros.cli.main:main']
+    if {'install', 'develop'} & set(sys.argv[1:]):
+        scripts += [f'{verb} = mpi08_ros.cli.main:{verb}' for verb in VERBS]
+    return scripts
+
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version=version,
     packages=find_packages(exclude=['test', 'test.*', 'bench', 'bench.*']),
-    package_data={package_name: ['py.typed', 'dataset/_rlefill.pyi', 'playback/*.xml',
+    package_data={package_name: ['py.typed', 'dataset/_rlefill.pyi', 'ros/*.xml',
                                  'recording/vendored/share/*/msg/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
@@ -32,14 +54,5 @@ setup(
     description='The MPI08 human-motion database as live ROS 2 topics and MCAP recordings.',
     license='Apache-2.0',
     tests_require=['pytest'],
-    entry_points={
-        'console_scripts': [
-            'playback = mpi08_ros.cli.main:playback',
-            'convert = mpi08_ros.cli.main:convert',
-            'info = mpi08_ros.cli.main:info',
-            'make_demo_take = mpi08_ros.cli.main:make_demo_take',
-            'preview = mpi08_ros.cli.main:preview',
-            'visual_hull = mpi08_ros.cli.main:visual_hull',
-        ],
-    },
+    entry_points={'console_scripts': console_scripts()},
 )

@@ -26,6 +26,8 @@ from bench.process import run_timed  # noqa: E402
 from bench.take import bench_take  # noqa: E402
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 FPS = 40.0
 RUNS = 3
 
@@ -39,9 +41,10 @@ def machine() -> list[str]:
                 break
     except OSError:
         pass
+    from importlib.metadata import version
+
     import mcap
     import rclpy  # noqa: F401
-    from importlib.metadata import version
 
     return [f'machine: {os.cpu_count()} cores, {model}, Python {platform.python_version()}',
             f'versions: rclpy {version("rclpy")}, numpy {np.__version__}, mcap '
@@ -128,11 +131,11 @@ def bench_convert(take_400: Path, take_2000: Path) -> tuple[list[str], dict]:
          lambda out: [sys.executable, str(ROOT / 'bench' / 'naive_convert.py'), str(take_400),
                       str(out)]),
         ('ours, zstd (400 frames)', take_400, 400,
-         lambda out: [str(BIN / 'convert'), str(take_400), '-o', str(out), '--quiet']),
+         lambda out: [MPI08, 'convert', str(take_400), '-o', str(out), '--quiet']),
         ('ours, zstd (2000 frames)', take_2000, 2000,
-         lambda out: [str(BIN / 'convert'), str(take_2000), '-o', str(out), '--quiet']),
+         lambda out: [MPI08, 'convert', str(take_2000), '-o', str(out), '--quiet']),
         ('ours, lz4 (400 frames)', take_400, 400,
-         lambda out: [str(BIN / 'convert'), str(take_400), '-o', str(out), '--quiet',
+         lambda out: [MPI08, 'convert', str(take_400), '-o', str(out), '--quiet',
                       '--compression', 'lz4']),
     ]
     timings: dict[str, list[tuple[float, int, float]]] = {name: [] for name, *_ in cases}

@@ -33,6 +33,8 @@ from bench.take import CACHE, SIZE, VIEWS, _streams  # noqa: E402
 from mpi08_ros.demo import synthetic, writers  # noqa: E402
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 RUNS = 3
 #: (actor, sequence, take, views, frames): 930 frames, 5760 masks in all.
 TAKES = (('ab', 'walk', '01', 8, 200), ('ab', 'walk', '02', 8, 150),
@@ -97,16 +99,16 @@ def bench_batch() -> list[str]:
     take_ids = [f'{a}_{s}_{t}' for a, s, t, _, _ in TAKES]
     frames = sum(f for *_, f in TAKES)
     tmp = Path(tempfile.mkdtemp(prefix='mpi08_bench_batch_'))
-    convert = str(BIN / 'convert')
+    convert = [MPI08, 'convert']
 
     def all_takes(jobs: int):
-        return [[convert, str(root), '--all', '-o', str(tmp / f'all{jobs}'), '-j', str(jobs),
+        return [[*convert, str(root), '--all', '-o', str(tmp / f'all{jobs}'), '-j', str(jobs),
                  '--quiet', '--force']], 1
 
     def per_take(parallel: int):
         out = tmp / f'single{parallel}'
         out.mkdir(exist_ok=True)
-        return [[convert, str(root), '--take', take, '-o', str(out / f'{take}.mcap'), '--quiet']
+        return [[*convert, str(root), '--take', take, '-o', str(out / f'{take}.mcap'), '--quiet']
                 for take in take_ids], parallel
 
     variants = {
@@ -121,7 +123,7 @@ def bench_batch() -> list[str]:
             commands, parallel = make()
             results[name].append(_run(commands, parallel))
     # The up-to-date check alone: every output exists and matches.
-    skip = [_run([[convert, str(root), '--all', '-o', str(tmp / 'all2'), '--quiet']], 1)
+    skip = [_run([[*convert, str(root), '--all', '-o', str(tmp / 'all2'), '--quiet']], 1)
             for _ in range(RUNS)]
     identical = all((tmp / 'all1' / f'{t}.mcap').read_bytes() ==
                     (tmp / 'all2' / f'{t}.mcap').read_bytes() for t in take_ids)

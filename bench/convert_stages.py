@@ -41,8 +41,8 @@ def import_times(take_dir: Path, repeats: int = 2) -> dict[str, float]:
     for _ in range(repeats):
         with tempfile.TemporaryDirectory(prefix='mpi08_stages_') as tmp:
             result = subprocess.run(
-                [sys.executable, '-X', 'importtime', str(Path(sys.executable).parent / 'convert'),
-                 str(take_dir), '-o', str(Path(tmp) / 'out.mcap'), '--quiet'],
+                [sys.executable, '-X', 'importtime', str(Path(sys.executable).parent / 'mpi08'),
+                 'convert', str(take_dir), '-o', str(Path(tmp) / 'out.mcap'), '--quiet'],
                 capture_output=True, text=True, check=True,
                 env={'PYTHONPATH': str(ROOT), 'PATH': '/usr/bin:/bin'})
         groups = collections.Counter()

@@ -35,9 +35,9 @@ from mpi08_ros import open_take  # noqa: E402
 from mpi08_ros.geometry import (  # noqa: E402
     carve,
     default_grid,
+    reproject,
     silhouette_iou,
     take_cameras,
-    reproject,
     take_consistency,
     take_rle_order,
 )

@@ -24,6 +24,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 SUMMARY = re.compile(r'played (\d+) frames: ([\d.]+) fps achieved .*lateness p50 ([\d.]+) ms, '
                      r'p99 ([\d.]+) ms, max ([\d.]+) ms')
 #: A looping node's line per pass, after the log's wall-clock stamp.
@@ -246,7 +248,7 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
     subscriber = None
     if topics is not None:
         subscriber = Subscriber(env, take_dir, expected, topics, slow)
-    args = [str(BIN / 'playback'), '--ros-args', '-p', f'take_dir:={take_dir}',
+    args = [MPI08, 'playback', '--ros-args', '-p', f'take_dir:={take_dir}',
             '-p', f'rate:={float(rate)!r}', '-p', f'end_frame:={end_frame}']
     if loop:
         args += ['-p', 'loop:=true']

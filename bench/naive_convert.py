@@ -16,8 +16,8 @@ from mcap.writer import CompressionType, Writer
 from rclpy.serialization import serialize_message
 
 from mpi08_ros import StreamOptions, open_take
-from mpi08_ros.mapping import messages, names
-from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
+from mpi08_ros.messages import build, names
+from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
 from mpi08_ros.recording import schemas
 
 
@@ -47,7 +47,7 @@ def convert(take_dir: str, out: str) -> None:
             stamp_ns = frame_stamp_ns(DEFAULT_ORIGIN_NS, index, take.fps)
             stamp = time_msg(stamp_ns)
             for s, sensor in enumerate(take.sensors.names):
-                msg = messages.imu_message(take.sensors.quaternions[index, s], stamp,
+                msg = build.imu_message(take.sensors.quaternions[index, s], stamp,
                                            frame_ids.imu(sensor))
                 writer.add_message(channel(names.absolute(names.imu_topic(sensor)),
                                            'sensor_msgs/msg/Imu'), stamp_ns,
@@ -55,14 +55,14 @@ def convert(take_dir: str, out: str) -> None:
             for view in take.views:
                 silhouettes = take.silhouettes[view]
                 frame_id = frame_ids.camera(view)
-                info = messages.camera_info_message(take.cameras[view], silhouettes.width,
+                info = build.camera_info_message(take.cameras[view], silhouettes.width,
                                                     silhouettes.height, stamp, frame_id)
                 writer.add_message(channel(names.absolute(names.camera_info_topic(view)),
                                            'sensor_msgs/msg/CameraInfo'), stamp_ns,
                                    serialize_message(info), stamp_ns)
                 mask = naive_mask(np.asarray(silhouettes.stream(index), dtype=np.int64),
                                   silhouettes.height, silhouettes.width)
-                image = messages.silhouette_message(mask, stamp, frame_id)
+                image = build.silhouette_message(mask, stamp, frame_id)
                 writer.add_message(channel(names.absolute(names.silhouette_topic(view)),
                                            'sensor_msgs/msg/Image'), stamp_ns,
                                    serialize_message(image), stamp_ns)

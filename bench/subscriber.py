@@ -35,9 +35,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from mpi08_ros import open_take
-from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.mapping.topics import FRAME
+from mpi08_ros.messages import names
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.messages.topics import PER_FRAME
 
 #: Every per-frame message starts with a std_msgs/Header: after the 4-byte CDR
 #: encapsulation header come stamp.sec (int32) and stamp.nanosec (uint32).
@@ -71,7 +71,7 @@ def main() -> None:
     take = open_take(args.take_dir)
     stream = TakeStream(take)
     topics = [(names.absolute(t.name), t.msg_class) for t in stream.topics
-              if t.role == FRAME and t.msg_class is not None and
+              if t.role == PER_FRAME and t.msg_class is not None and
               (not args.topics or any(w in t.name for w in args.topics))]
     rclpy.init()
     node = Node('bench_subscriber')

@@ -40,6 +40,8 @@ from mpi08_ros.demo.synthetic import DemoOptions, write_demo_take  # noqa: E402
 from mpi08_ros.geometry import carve, default_grid, take_cameras  # noqa: E402
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 SUMMARY = re.compile(r'carved (\d+) of (\d+) complete frames \(skipped (\d+), rejected \d+; '
                      r'(\d+) incomplete, (\d+) late messages\), carve ([\d.]+) '
                      r'ms average \(p50 ([\d.]+), max ([\d.]+); CPU ([\d.]+) ms average, p50 '
@@ -118,10 +120,10 @@ def live(take_dir: Path, frames: int, domain: int) -> dict[str, float]:
                RCUTILS_COLORIZED_OUTPUT='0')
     clouds = Clouds(domain)
     with tempfile.TemporaryFile('w+') as log:
-        hull = subprocess.Popen([sys.executable, '-m', 'mpi08_ros.cli.visual_hull', '--ros-args',
+        hull = subprocess.Popen([sys.executable, '-m', 'mpi08_ros', 'visual_hull', '--ros-args',
                                  '-p', 'wait_for_subscribers:=1'], env=env, stdout=log,
                                 stderr=subprocess.STDOUT)
-        player = subprocess.Popen([str(BIN / 'playback'), '--ros-args', '-p',
+        player = subprocess.Popen([MPI08, 'playback', '--ros-args', '-p',
                                    f'take_dir:={take_dir}', '-p', f'end_frame:={frames - 1}',
                                    '-p', 'wait_for_subscribers:=16'], env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -340,9 +340,9 @@ PIPELINE = {
 
 def register(writer, topics) -> list[int]:
     """Schemas and channels as TakeRecorder registers them; channel id per topic index."""
-    from mpi08_ros.mapping import names
+    from mpi08_ros.messages import names
+    from mpi08_ros.messages.topics import qos_for
     from mpi08_ros.recording import schemas
-    from mpi08_ros.mapping.topics import qos_for
     from mpi08_ros.recording.rosbag2_metadata import qos_profiles_yaml
 
     writer.start('ros2', 'writer ablation')
@@ -363,8 +363,8 @@ def register(writer, topics) -> list[int]:
 
 class Workload:
     def __init__(self, take, frames: int, window: int) -> None:
-        from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS
-        from mpi08_ros.mapping.stream import TakeStream
+        from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS
+        from mpi08_ros.messages.take_stream import TakeStream
 
         self.take, self.frames = take, frames
         self.origin = DEFAULT_ORIGIN_NS

@@ -1,6 +1,6 @@
 # Example parameters for the playback node:
 #   ros2 run mpi08_ros playback --ros-args --params-file config/playback.yaml
-# (or .venv/bin/playback --ros-args --params-file config/playback.yaml)
+# (or .venv/bin/mpi08 playback --ros-args --params-file config/playback.yaml)
 mpi08_playback:
   ros__parameters:
     take_dir: ""              # take folder or MPI08 database root; "" = the built-in demo take

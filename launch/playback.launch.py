@@ -11,12 +11,13 @@ seconds to start and the demo take lasts two. The shipped views (``config/mpi08.
 ``mpi08_world``: keep them when overriding parameters, or edit the views to match.
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
 
 
 def generate_launch_description() -> LaunchDescription:

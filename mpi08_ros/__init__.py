@@ -34,9 +34,9 @@ __all__ = ['DatasetError', 'DatasetWarning', 'Frame', 'Interrupted', 'Mpi08Error
            'OutputError', 'StreamOptions', 'Take', 'TakeOptions', 'open_take', '__version__']
 
 if TYPE_CHECKING:
-    from .dataset import DatasetError, DatasetWarning, Frame, Take, open_take
-    from .errors import Interrupted, Mpi08Error, OptionError, OutputError
-    from .options import StreamOptions, TakeOptions
+    from mpi08_ros.dataset import DatasetError, DatasetWarning, Frame, Take, open_take
+    from mpi08_ros.errors import Interrupted, Mpi08Error, OptionError, OutputError
+    from mpi08_ros.options import StreamOptions, TakeOptions
 
 
 def __getattr__(name: str) -> Any:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import OptionError
+from mpi08_ros.errors import OptionError
 
 #: Option kinds, named as ROS parameter types are.
 KINDS = ('string', 'bool', 'int', 'double', 'int_array', 'string_array')
@@ -56,6 +56,7 @@ class Option:
         minimum, maximum: inclusive bounds of a number.
         dynamic: may change while the node runs (``ros2 param set``).
         pattern: a regular expression a string value must match in full.
+        metavar: what one value of an array option is, for ``--help`` (``VIEW``).
     """
 
     name: str
@@ -67,6 +68,7 @@ class Option:
     maximum: float | None = None
     dynamic: bool = False
     pattern: str | None = None
+    metavar: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -141,7 +143,7 @@ ORIENTATIONS = Option('orientations', 'string', 'calibrated', 'IMU variant: cali
                       '(SensorOrisTaSa), global (SensorOrisTaSaOnlyGlobal) or aligned '
                       '(SensorOrisTa)', choices=('calibrated', 'global', 'aligned'))
 VIEWS = Option('views', 'int_array', [], 'views to use; empty = every calibrated view',
-               minimum=0)
+               minimum=0, metavar='VIEW')
 RLE_ORDER = Option('rle_order', 'string', 'auto', 'pixel order of the silhouette runs: auto '
                    '(the order in which silhouettes and calibration agree; column if neither '
                    'clearly does), column (MATLAB img(:)) or row', choices=('auto',) + RLE_ORDERS)
@@ -156,13 +158,14 @@ UP_AXIS = Option('up_axis', 'string', 'z_up', 'world handed to ROS: z_up (REP-10
 NAME_TOKEN = r'[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*'
 SENSOR_NAMES = Option('sensor_names', 'string_array', [], 'the sensors\' names in file order '
                       '(topics mpi08/imu/<name>); empty = left_shin, right_shin, upper_back, '
-                      'left_hand, right_hand for MPI08\'s five sensors, else the file\'s labels')
+                      'left_hand, right_hand for MPI08\'s five sensors, else the file\'s labels',
+                      metavar='NAME')
 MESH_FILE = Option('mesh_file', 'string', '', 'override: the MeshModel.dat to use')
 SENSOR_FILE = Option('sensor_file', 'string', '', 'override: the SensorOris*.dat to use')
 PROJECTION_DIR = Option('projection_dir', 'string', '', 'override: directory of proj??.dat '
                         'files')
 SILHOUETTE_FILES = Option('silhouette_files', 'string_array', [], 'override: the silhouette '
-                          'files to use')
+                          'files to use', metavar='FILE')
 
 FRAME_PREFIX = Option('frame_prefix', 'string', 'mpi08_', 'prefix of every frame id: '
                       '<prefix>world, <prefix>cam<NN>_optical, <prefix>imu_<sensor>; letters, '
@@ -205,7 +208,7 @@ WAIT_FOR_SUBSCRIBERS_TIMEOUT = Option('wait_for_subscribers_timeout', 'double', 
 FRAME = Option('frame', 'int', None, 'frame to draw (0-based); default: the middle frame',
                minimum=0, maximum=2**31 - 1)
 
-# The visual_hull node (mpi08_ros.tracking): its own parameters beside
+# The visual_hull node (mpi08_ros.ros.sync): its own parameters beside
 # WAIT_FOR_SUBSCRIBERS_TIMEOUT. ``views``, ``qos_depth`` and ``wait_for_subscribers`` mean
 # there what they mean for a subscriber, so they are options of their own with the playback
 # options' names.
@@ -213,7 +216,7 @@ VOXEL_SIZE = Option('voxel_size', 'double', 0.02, 'edge of the hull\'s voxels, m
                     minimum=0.001, maximum=1.0)
 HULL_VIEWS = Option('views', 'int_array', [], 'views to carve from (mpi08/cam<NN>/...); empty = '
                     'every view whose silhouette, camera_info and pose topics are found',
-                    minimum=0)
+                    minimum=0, metavar='VIEW')
 BOX_SIZE = Option('box_size', 'double', 0.0, 'edge of the carving cube, metres, centred where '
                   'the cameras\' optical axes meet; 0 = twice the largest side of the latched '
                   'mpi08/mesh', minimum=0.0, maximum=1000.0)

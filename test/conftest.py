@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from domains import next_domain_id
 from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
+
+from domains import next_domain_id
 
 settings.register_profile('default', max_examples=150, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])

@@ -26,8 +26,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
-
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 NODE = '/mpi08_playback'
 _names = itertools.count()
 
@@ -38,7 +39,7 @@ class NodeProcess:
 
     def __init__(self, env: dict, tmp_path: Path, command: list[str] | None = None,
                  **parameters) -> None:
-        args = list(command or [str(BIN / 'playback')]) + ['--ros-args']
+        args = list(command or [MPI08, 'playback']) + ['--ros-args']
         for name, value in parameters.items():
             if isinstance(value, bool):
                 value = 'true' if value else 'false'
@@ -241,8 +242,8 @@ def env_with(env: dict, **extra) -> dict:
 def make_topics(take, publish_clock: bool = False, **stream_options):
     """(absolute topic, class, role) of a take's stream, as the node publishes them (the
     topics whose type is installed here: /tf and /tf_static need tf2_msgs)."""
-    from mpi08_ros.mapping import names
-    from mpi08_ros.mapping.stream import TakeStream
+    from mpi08_ros.messages import names
+    from mpi08_ros.messages.take_stream import TakeStream
     from mpi08_ros.options import StreamOptions
 
     stream = TakeStream(take, StreamOptions(**stream_options), publish_clock=publish_clock)

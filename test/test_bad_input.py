@@ -19,6 +19,8 @@ import pytest
 from bad_inputs import CASES, Case
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 MAX_RSS_MB = 1024
 MAX_SECONDS = 30
 
@@ -67,7 +69,7 @@ def test_info_and_convert_report_the_problem(case, broken, tmp_path):
     out_dir = tmp_path / 'out'
     out_dir.mkdir()
     out = out_dir / 'take.mcap'
-    for args in ([str(BIN / 'info'), str(root)], [str(BIN / 'convert'), str(root), '-o', str(out)]):
+    for args in ([MPI08, 'info', str(root)], [MPI08, 'convert', str(root), '-o', str(out)]):
         code, stdout, stderr, peak, seconds = run(args, tmp_path)
         assert 'Traceback' not in stderr, stderr
         assert re.search(case.names, stderr), (case.name, stderr)
@@ -94,7 +96,7 @@ PLAYBACK_CASES = [case for case in CASES if case.name in (
 @pytest.mark.parametrize('case', PLAYBACK_CASES, ids=[case.name for case in PLAYBACK_CASES])
 def test_playback_refuses_a_broken_take(case, broken, tmp_path, ros_env):
     root = broken(case)
-    code, stdout, stderr, peak, _ = run([str(BIN / 'playback'), '--ros-args', '-p',
+    code, stdout, stderr, peak, _ = run([MPI08, 'playback', '--ros-args', '-p',
                                          f'take_dir:={root}'], tmp_path, env=ros_env)
     assert code == 1
     assert re.search(case.names, stdout + stderr), stdout + stderr

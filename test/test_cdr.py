@@ -12,7 +12,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from mpi08_ros.mapping import cdr
+from mpi08_ros.messages import cdr
 
 
 def examples():

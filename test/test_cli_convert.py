@@ -9,13 +9,16 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
+
 from terminal import run_on_a_terminal
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 
 
 def convert(*args, timeout=120):
-    return subprocess.run([str(BIN / 'convert'), *map(str, args)], capture_output=True,
+    return subprocess.run([MPI08, 'convert', *map(str, args)], capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -54,7 +57,7 @@ def test_options_reach_the_file(small_dir, tmp_path):
 
 
 def test_progress_bar_on_a_terminal(small_dir, tmp_path):
-    code, text, _ = run_on_a_terminal([str(BIN / 'convert'), str(small_dir), '-o',
+    code, text, _ = run_on_a_terminal([MPI08, 'convert', str(small_dir), '-o',
                                        str(tmp_path / 'tty.mcap')], timeout=60)
     assert code == 0
     assert '24/24' in text and 'frame/s' in text, text

@@ -14,6 +14,8 @@ from mpi08_ros import open_take
 from mpi08_ros.cli import info
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 
 
 def test_json_keys_and_values(small_dir, capsys):
@@ -67,7 +69,7 @@ def test_root_with_several_takes_lists_them(make_take, tmp_path, capsys):
 
 
 def run_info(*args):
-    return subprocess.run([str(BIN / 'info'), *args], capture_output=True, text=True, timeout=60)
+    return subprocess.run([MPI08, 'info', *args], capture_output=True, text=True, timeout=60)
 
 
 def test_invalid_take_exits_1_with_one_clear_line(small_dir, copy_take):

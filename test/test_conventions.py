@@ -20,6 +20,8 @@ from mpi08_ros import OptionError, open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 #: The format description's own example sensor line, typos included.
 TYPO_SENSORS = (('lknee lankle', 10), ('rknee lankle', 13), ('chest neck', 1),
                 ('lwrist lhand', 5), ('rlwrist lhand', 8))
@@ -27,7 +29,7 @@ CANONICAL = ['left_shin', 'right_shin', 'upper_back', 'left_hand', 'right_hand']
 
 
 def convert(take_dir, out, *args):
-    result = subprocess.run([str(BIN / 'convert'), str(take_dir), '-o', str(out), '--quiet',
+    result = subprocess.run([MPI08, 'convert', str(take_dir), '-o', str(out), '--quiet',
                              *map(str, args)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     return out

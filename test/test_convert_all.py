@@ -30,10 +30,13 @@ from mpi08_ros.dataset import (
     read_silhouettes,
 )
 from mpi08_ros.demo import writers
+
 from databases import build_database
 from terminal import run_on_a_terminal
 
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 TAKES = (('ab', 'walk', '01'), ('ab', 'walk', '02'), ('br', 'jump', '01'), ('hb', 'run', '03'))
 TAKE_IDS = ['ab_walk_01', 'ab_walk_02', 'br_jump_01', 'hb_run_03']
 #: 24 frames x (5 IMUs, /tf, 4 x (camera_info, silhouette)) + 9 latched messages.
@@ -67,12 +70,12 @@ def database(database_template, tmp_path) -> Path:
 
 
 def convert(*args, timeout=180):
-    return subprocess.run([str(BIN / 'convert'), *map(str, args)], capture_output=True,
+    return subprocess.run([MPI08, 'convert', *map(str, args)], capture_output=True,
                           text=True, timeout=timeout)
 
 
 def info(*args, timeout=60):
-    return subprocess.run([str(BIN / 'info'), *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([MPI08, 'info', *map(str, args)], capture_output=True, text=True,
                           timeout=timeout)
 
 
@@ -185,7 +188,7 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path, interrup
                           write_dat=False)
     lengthen(root, 3000)
     out = tmp_path / 'out'
-    process = subprocess.Popen([str(BIN / 'convert'), str(root), '--all', '-o', str(out), '-j',
+    process = subprocess.Popen([MPI08, 'convert', str(root), '--all', '-o', str(out), '-j',
                                 '2'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
     deadline = time.monotonic() + 60
@@ -208,7 +211,7 @@ def test_ctrl_c_stops_every_worker_and_leaves_no_partial_file(tmp_path, interrup
 
 
 def test_one_progress_bar_for_the_whole_database(database, tmp_path):
-    code, text, stdout = run_on_a_terminal([str(BIN / 'convert'), str(database), '--all', '-o',
+    code, text, stdout = run_on_a_terminal([MPI08, 'convert', str(database), '--all', '-o',
                                             str(tmp_path / 'out'), '-j', '2'], columns=120)
     assert code == 0
     assert '4/4 takes' in text and '96/96' in text and 'frame/s' in text, text

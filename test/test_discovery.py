@@ -8,10 +8,10 @@ import shutil
 import numpy as np
 import pytest
 
+from mpi08_ros.dataset import DatasetError, DiscoveryError, open_take, scan, select_take
 from mpi08_ros.errors import OptionError
 
 from databases import build_database
-from mpi08_ros.dataset import DatasetError, DiscoveryError, open_take, scan, select_take
 
 
 @pytest.fixture
@@ -180,8 +180,8 @@ def test_views_selection(small_dir):
 
 
 def test_frame_count_is_the_shortest_stream_with_a_warning(small_dir, copy_take):
-    from mpi08_ros.demo import writers
     from mpi08_ros.dataset import read_silhouettes
+    from mpi08_ros.demo import writers
 
     root = copy_take(small_dir)
     for path in (root / 'Silhouettes').glob('*_01.*'):

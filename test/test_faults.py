@@ -20,6 +20,8 @@ from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
 from ros_helpers import BIN, NodeProcess
 
+MPI08 = str(BIN / 'mpi08')
+
 REPO = Path(__file__).resolve().parents[1]
 SUBSCRIBER = REPO / 'bench' / 'subscriber.py'
 SUMMARY = re.compile(r'played (\d+) frames: .*lateness p50 ([\d.]+) ms, p99 ([\d.]+) ms')
@@ -41,7 +43,7 @@ def test_sigkill_during_convert_leaves_the_destination_untouched(long_take, tmp_
     out = tmp_path / 'take.mcap'
     out.write_bytes(b'the previous conversion')
     partial = out.with_name('take.mcap.partial')
-    process = subprocess.Popen([str(BIN / 'convert'), str(long_take), '-o', str(out), '--quiet'])
+    process = subprocess.Popen([MPI08, 'convert', str(long_take), '-o', str(out), '--quiet'])
     deadline = time.monotonic() + 30
     while not (partial.exists() and partial.stat().st_size > 10_000):
         assert process.poll() is None and time.monotonic() < deadline
@@ -50,7 +52,7 @@ def test_sigkill_during_convert_leaves_the_destination_untouched(long_take, tmp_
     process.wait(10)
     assert out.read_bytes() == b'the previous conversion'
     assert partial.exists()  # obviously a temporary file, and the same name next time
-    rerun = subprocess.run([str(BIN / 'convert'), str(long_take), '-o', str(out), '--quiet'],
+    rerun = subprocess.run([MPI08, 'convert', str(long_take), '-o', str(out), '--quiet'],
                            timeout=120)
     assert rerun.returncode == 0
     assert not partial.exists()
@@ -60,7 +62,7 @@ def test_sigkill_during_convert_leaves_the_destination_untouched(long_take, tmp_
 
 def test_disk_full_during_convert(long_take, tmp_path):
     out = tmp_path / 'full.mcap'
-    result = subprocess.run([str(BIN / 'convert'), str(long_take), '-o', str(out)],
+    result = subprocess.run([MPI08, 'convert', str(long_take), '-o', str(out)],
                             preexec_fn=file_size_limit(300_000), capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 1
@@ -73,7 +75,7 @@ def test_disk_full_during_convert(long_take, tmp_path):
 def test_disk_full_during_recording(long_take, tmp_path, ros_env):
     out = tmp_path / 'rec' / 'live.mcap'
     out.parent.mkdir()
-    process = subprocess.Popen([str(BIN / 'playback'), '--ros-args', '-p',
+    process = subprocess.Popen([MPI08, 'playback', '--ros-args', '-p',
                                 f'take_dir:={long_take}', '-p', f'record:={out}', '-p',
                                 'rate:=4.0'], env=ros_env, preexec_fn=file_size_limit(500_000),
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -220,7 +222,7 @@ def test_every_frame_reaches_a_subscriber_on_another_host(two_hosts, small_dir, 
                                  str(SUBSCRIBER), str(small_dir), '24'],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     ready = json.loads(listener.stdout.readline())
-    node = subprocess.run(['ip', 'netns', 'exec', publisher_host, str(BIN / 'playback'),
+    node = subprocess.run(['ip', 'netns', 'exec', publisher_host, MPI08, 'playback',
                            '--ros-args', '-p', f'take_dir:={small_dir}', '-p',
                            f'wait_for_subscribers:={ready["subscriptions"]}'], env=env,
                           capture_output=True, text=True, timeout=120)

@@ -24,7 +24,7 @@ from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 
 from mpi08_ros import open_take
-from mpi08_ros.mapping import names
+from mpi08_ros.messages import names
 from mpi08_ros.recording import schemas
 
 HERE = Path(__file__).resolve().parent / 'foxglove'
@@ -34,11 +34,19 @@ INSTALL = 'npm ci --prefix test/foxglove'
 
 @pytest.fixture(scope='module')
 def node() -> str:
-    """The node executable, with the locked packages installed."""
+    """The node executable, with the locked packages installed. Node.js is optional: without
+    Node.js >= 18 these tests are skipped with the reason (make test installs the packages
+    where it exists)."""
     executable = shutil.which('node')
     if executable is None:
-        pytest.fail(f'node is not on PATH: install Node.js (>= 20), then run `{INSTALL}`',
-                    pytrace=False)
+        pytest.skip('Node.js is not installed: Foxglove\'s own readers cannot run here '
+                    f'(install Node.js >= 18, then `{INSTALL}`, to run these tests)')
+    version = subprocess.run([executable, '--version'], capture_output=True, text=True,
+                             timeout=60).stdout.strip()
+    major = int(version.lstrip('v').split('.')[0] or 0) if version.startswith('v') else 0
+    if major < 18:
+        pytest.skip(f'Node.js {version or "(unknown version)"} is older than 18: Foxglove\'s '
+                    'readers need 18 or newer')
     if not (HERE / 'node_modules').is_dir():
         pytest.fail(f'test/foxglove/node_modules is not installed: run `{INSTALL}` '
                     '(make test does)', pytrace=False)
@@ -85,8 +93,9 @@ def take(small_dir):
 def recording(request, node, small_dir, tmp_path_factory):
     """(path, Foxglove's report) of the small take converted with one compression."""
     out = tmp_path_factory.mktemp(f'foxglove_{request.param}') / 'out.mcap'
-    result = subprocess.run([str(Path(sys.executable).parent / 'convert'), str(small_dir),
-                             '-o', str(out), '--compression', request.param, '--quiet'],
+    result = subprocess.run([str(Path(sys.executable).parent / 'mpi08'), 'convert',
+                             str(small_dir), '-o', str(out), '--compression', request.param,
+                             '--quiet'],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     return out, read_with_foxglove(node, out), request.param

@@ -24,8 +24,8 @@ from mpi08_ros.dataset import (
     read_sensor_stream,
     read_silhouette_header,
     read_silhouettes,
+    rle,
 )
-from mpi08_ros.dataset import rle
 from mpi08_ros.demo import writers
 
 MESH = (b'4 2 2 2\n0 0 0 1 0.5 2 0.5\n1 0 0 1 1.0 2 0\n0 1 0 2 1.0 1 0\n'

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mpi08_ros import open_take
-from mpi08_ros.dataset import read_camera
+from mpi08_ros.dataset import read_camera, take_cameras, take_consistency, take_rle_order
 from mpi08_ros.demo import synthetic, writers
 from mpi08_ros.geometry import (
     IOU_WARN,
@@ -32,9 +32,6 @@ from mpi08_ros.geometry import (
     sample_frames,
     silhouette_iou,
     silhouette_overlap,
-    take_cameras,
-    take_consistency,
-    take_rle_order,
 )
 
 GEOMETRY = Path(__file__).resolve().parents[1] / 'mpi08_ros' / 'geometry'

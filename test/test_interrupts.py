@@ -24,10 +24,13 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from databases import build_database
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
+from databases import build_database
+
 BIN = Path(sys.executable).parent
+#: The one command: ``mpi08 <verb> ...``.
+MPI08 = str(BIN / 'mpi08')
 MOMENTS = 20
 AT_ONCE = 4
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -193,7 +196,7 @@ def test_convert_stops_cleanly_at_any_moment(long_take, tmp_path):
     def job_for(k: int) -> Job:
         out = tmp_path / f'run{k}' / 'take.mcap'
         out.parent.mkdir()
-        return Job([str(BIN / 'convert'), str(long_take), '-o', str(out), '--quiet'], out)
+        return Job([MPI08, 'convert', str(long_take), '-o', str(out), '--quiet'], out)
 
     def check(k: int, result: Run, out: Path) -> None:
         def finished() -> None:
@@ -212,7 +215,7 @@ def test_convert_all_stops_every_worker_at_any_moment(tmp_path):
 
     def job_for(k: int) -> Job:
         out = tmp_path / f'run{k}'
-        return Job([str(BIN / 'convert'), str(root), '--all', '-o', str(out), '-j', '2'],
+        return Job([MPI08, 'convert', str(root), '--all', '-o', str(out), '-j', '2'],
                    out / 'ab_walk_01.mcap')
 
     def check(k: int, result: Run, marker: Path) -> None:
@@ -237,7 +240,7 @@ def test_preview_stops_cleanly_at_any_moment(long_take, tmp_path):
     def job_for(k: int) -> Job:
         out = tmp_path / f'run{k}' / 'preview.png'
         out.parent.mkdir()
-        return Job([str(BIN / 'preview'), str(long_take), '-o', str(out), '--quiet'], out)
+        return Job([MPI08, 'preview', str(long_take), '-o', str(out), '--quiet'], out)
 
     def check(k: int, result: Run, out: Path) -> None:
         def finished() -> None:
@@ -254,7 +257,7 @@ def test_make_demo_take_stops_cleanly_at_any_moment(tmp_path):
         parent = tmp_path / f'run{k}'
         parent.mkdir()
         out = parent / 'take'
-        return Job([str(BIN / 'make_demo_take'), str(out), '--frames', '40', '--size', '320',
+        return Job([MPI08, 'make_demo_take', str(out), '--frames', '40', '--size', '320',
                     '240'], out)
 
     def check(k: int, result: Run, out: Path) -> None:
@@ -276,7 +279,7 @@ def test_a_recording_is_finalised_whenever_the_node_is_stopped(take_dir, tmp_pat
     def job_for(k: int) -> Job:
         out = tmp_path / f'run{k}' / 'live.mcap'
         out.parent.mkdir()
-        return Job([str(BIN / 'playback'), '--ros-args', '-p', f'take_dir:={take_dir}', '-p',
+        return Job([MPI08, 'playback', '--ros-args', '-p', f'take_dir:={take_dir}', '-p',
                     f'record:={out}'], out, dict(ros_env, ROS_DOMAIN_ID=str(next_domain_id())))
 
     def check(k: int, result: Run, out: Path) -> None:
@@ -338,7 +341,7 @@ def database(tmp_path_factory):
 def test_a_closed_stdout_ends_quietly(args, long_take, database, tmp_path):
     values = {'take': long_take, 'db': database, 'out': tmp_path / 'x.mcap',
               'outdir': tmp_path / 'all'}
-    command = [str(BIN / args[0])] + [a.format(**values) for a in args[1:]]
+    command = [MPI08, args[0]] + [a.format(**values) for a in args[1:]]
     result = with_stdout_closed(command)
     assert result.returncode in (0, 141), result.stderr
     assert 'Traceback' not in result.stderr and 'Exception' not in result.stderr, result.stderr
@@ -350,7 +353,7 @@ def test_a_closed_stdout_ends_quietly(args, long_take, database, tmp_path):
 
 def test_info_json_is_whole_when_the_reader_stays(long_take):
     # The guard only drops writes once the reader has gone.
-    result = subprocess.run([str(BIN / 'info'), str(long_take), '--json'], capture_output=True,
+    result = subprocess.run([MPI08, 'info', str(long_take), '--json'], capture_output=True,
                             text=True, timeout=HUNG_S)
     assert result.returncode == 0 and json.loads(result.stdout)['takes']
     assert os.path.exists(long_take)

@@ -11,6 +11,6 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_ruff_finds_nothing():
     ruff = Path(sys.executable).parent / 'ruff'
-    result = subprocess.run([str(ruff), 'check', 'mpi08_ros', 'bench', 'test', 'launch',
+    result = subprocess.run([str(ruff), 'check', 'mpi08_ros', 'bench', 'test', 'launch', 'tools',
                              'setup.py'], cwd=REPO, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr

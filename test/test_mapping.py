@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
 from mpi08_ros import open_take
-from mpi08_ros.mapping import messages, names, stamps
-from mpi08_ros.mapping.stream import TakeStream
+from mpi08_ros.messages import build, names, stamps
+from mpi08_ros.messages.take_stream import TakeStream
 from mpi08_ros.options import StreamOptions
 
 STAMP = stamps.time_msg(stamps.DEFAULT_ORIGIN_NS + 25_000_000)
@@ -33,7 +32,7 @@ def take(small_dir):
 
 
 def test_imu_reorders_w_first_to_ros_xyzw():
-    msg = messages.imu_message(np.array([0.1, 0.2, 0.3, 0.4]), STAMP, 'imu_neck')
+    msg = build.imu_message(np.array([0.1, 0.2, 0.3, 0.4]), STAMP, 'imu_neck')
     assert (msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w) == (
         0.2, 0.3, 0.4, 0.1)
     assert msg.header.frame_id == 'imu_neck' and msg.header.stamp == STAMP
@@ -43,7 +42,7 @@ def test_imu_reorders_w_first_to_ros_xyzw():
 
 def test_camera_info_from_k(take):
     camera = take.cameras[1]
-    msg = messages.camera_info_message(camera, 160, 120, STAMP, 'cam01')
+    msg = build.camera_info_message(camera, 160, 120, STAMP, 'cam01')
     assert (msg.width, msg.height, msg.distortion_model) == (160, 120, 'plumb_bob')
     np.testing.assert_array_equal(np.reshape(msg.k, (3, 3)), camera.K)
     np.testing.assert_array_equal(np.reshape(msg.p, (3, 4)),
@@ -55,7 +54,7 @@ def test_camera_info_from_k(take):
 
 def test_silhouette_image_is_mono8_row_major(take):
     mask = take.mask(0, 7)
-    msg = messages.silhouette_message(mask, STAMP, 'cam00')
+    msg = build.silhouette_message(mask, STAMP, 'cam00')
     assert (msg.encoding, msg.height, msg.width, msg.step, msg.is_bigendian) == (
         'mono8', 120, 160, 160, 0)
     np.testing.assert_array_equal(np.frombuffer(bytes(msg.data), np.uint8).reshape(120, 160), mask)
@@ -65,7 +64,7 @@ def test_silhouette_image_is_mono8_row_major(take):
 def test_camera_pose_is_the_optical_frame_in_the_world_in_metres(small_dir, up_axis):
     take = open_take(small_dir, up_axis=up_axis)
     camera = take.cameras[2]
-    msg = messages.camera_pose_message(camera, take.world, STAMP, 'mpi08_world')
+    msg = build.camera_pose_message(camera, take.world, STAMP, 'mpi08_world')
     A, b = camera.M[:3, :3], camera.M[:3, 3]
     centre_m = take.world.rotation @ (-np.linalg.solve(A, b) * 0.001)
     p = msg.pose.position
@@ -84,7 +83,7 @@ def test_camera_pose_is_the_optical_frame_in_the_world_in_metres(small_dir, up_a
 
 
 def test_mesh_marker_has_three_points_per_face_in_file_order_in_metres(take):
-    msg = messages.mesh_marker(take.mesh, take.world, STAMP, 'mpi08_world')
+    msg = build.mesh_marker(take.mesh, take.world, STAMP, 'mpi08_world')
     assert msg.type == msg.TRIANGLE_LIST and len(msg.points) == 3 * take.mesh.num_faces
     face = take.mesh.faces[5]
     for k in range(3):
@@ -95,7 +94,7 @@ def test_mesh_marker_has_three_points_per_face_in_file_order_in_metres(take):
 
 
 def test_skeleton_bones_and_joints(take):
-    array = messages.skeleton_markers(take.mesh, take.world, STAMP, 'mpi08_world')
+    array = build.skeleton_markers(take.mesh, take.world, STAMP, 'mpi08_world')
     bones, joints = array.markers
     assert bones.type == bones.LINE_LIST and joints.type == joints.SPHERE_LIST
     assert len(joints.points) == take.mesh.num_joints

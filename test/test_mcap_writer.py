@@ -44,9 +44,9 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader
 
+from mpi08_ros.messages.topics import qos_for
 from mpi08_ros.recording import mcap_writer, schemas
 from mpi08_ros.recording.mcap_writer import MAGIC, McapWriter
-from mpi08_ros.mapping.topics import qos_for
 from mpi08_ros.recording.recorder import RecordedTopic, TakeRecorder
 from mpi08_ros.recording.rosbag2_metadata import qos_profiles_yaml
 
@@ -688,7 +688,7 @@ def test_take_recorder_through_rosbags(tmp_path, compression):
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from mpi08_ros.mapping import cdr, messages
+    from mpi08_ros.messages import build, cdr
 
     topics = [RecordedTopic('/cam/a', IMAGE, qos_for('frame', 100)),
               RecordedTopic('/cam/b', IMAGE, qos_for('frame', 100)),
@@ -701,20 +701,20 @@ def test_take_recorder_through_rosbags(tmp_path, compression):
     rng = np.random.default_rng(3)
     shapes = [(120, 160), (300, 400), (1500, 1500), (1, 1), (0, 0), (256, 256)]
     sent = []  # (topic index, stamp, bytes, mask or quaternion)
-    recorder.write(3, cdr.serialize(messages.silhouette_message(
+    recorder.write(3, cdr.serialize(build.silhouette_message(
         np.full((2, 3), 255, np.uint8), Time(sec=1), 'm')), BASE_NS)
     for k in range(90):
         stamp = BASE_NS + k * 25_000_000
         time = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
-        data = cdr.serialize(messages.imu_message(tuple(q), time, 'imu_x'))
+        data = cdr.serialize(build.imu_message(tuple(q), time, 'imu_x'))
         recorder.write(2, data, stamp)
         sent.append((2, stamp, data, q))
         for topic in (0, 1):
             height, width = shapes[(k + topic) % len(shapes)]
             mask = rng.integers(0, 2, (height, width), dtype=np.uint8) * 255
-            data = cdr.serialize(messages.silhouette_message(mask, time, f'cam{topic}'))
+            data = cdr.serialize(build.silhouette_message(mask, time, f'cam{topic}'))
             if topic == 0:  # in place, like convert
                 with recorder.reserve(topic, len(data), stamp) as view:
                     view[:] = data

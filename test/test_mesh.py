@@ -7,12 +7,11 @@ import re
 
 import numpy as np
 import pytest
+from conftest import find
 
 from mpi08_ros.dataset import MeshFormatError, read_mesh
 from mpi08_ros.demo import synthetic
 from mpi08_ros.demo.writers import TextStyle, write_mesh
-
-from conftest import find
 
 HEADER = '4 2 2 2\n'
 VERTICES = ('0 0 0 1 0.5 2 0.5\n'

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
+from mpi08_ros import outputs
 from mpi08_ros.cli import convert
 from mpi08_ros.errors import OutputError
-from mpi08_ros.recording import outputs
 
 BIN = Path(sys.executable).parent
 
@@ -44,7 +44,7 @@ def test_convert_refuses_to_overwrite_a_file_of_the_take(small_dir, copy_take, t
     hard = tmp_path / 'hard.mcap'
     hard.hardlink_to(target)
     for out in (target, link, hard):
-        result = run(BIN / 'convert', root, '-o', out)
+        result = run(BIN / 'mpi08', 'convert', root, '-o', out)
         assert result.returncode == 1
         line = one_error_line(result)
         assert f'refusing to write {out}' in line and str(target) in line, line
@@ -57,7 +57,7 @@ def test_convert_reports_output_os_problems_in_one_line(small_dir, tmp_path):
     cases = {tmp_path / 'missing' / 'x.mcap': 'the directory',
              tmp_path / 'a_dir': 'it is a directory'}
     for out, words in cases.items():
-        result = run(BIN / 'convert', small_dir, '-o', out)
+        result = run(BIN / 'mpi08', 'convert', small_dir, '-o', out)
         assert result.returncode == 1
         line = one_error_line(result)
         assert f'cannot write {out}: ' in line and words in line, line
@@ -98,7 +98,7 @@ def test_a_bug_keeps_its_traceback(small_dir, tmp_path, monkeypatch):
 def test_make_demo_take_usage_errors_exit_2(tmp_path):
     for args in (['--frames', '0'], ['--views', ''], ['--size', '8', '8'],
                  ['--rle-layout', 'Z']):
-        result = run(BIN / 'make_demo_take', tmp_path / 'd', *args)
+        result = run(BIN / 'mpi08', 'make_demo_take', tmp_path / 'd', *args)
         assert result.returncode == 2 and 'usage:' in result.stderr, (args, result.stderr)
     assert not (tmp_path / 'd').exists()
 
@@ -106,16 +106,16 @@ def test_make_demo_take_usage_errors_exit_2(tmp_path):
 def test_make_demo_take_never_overwrites_a_real_take(small_dir, copy_take, tmp_path):
     root = copy_take(small_dir)
     before = {p: p.read_bytes() for p in root.rglob('*') if p.is_file()}
-    result = run(BIN / 'make_demo_take', root, '--frames', '2', '--size', '32', '32')
+    result = run(BIN / 'mpi08', 'make_demo_take', root, '--frames', '2', '--size', '32', '32')
     assert result.returncode == 1
     assert 'refusing to write the demo take into' in one_error_line(result)
     assert {p: p.read_bytes() for p in root.rglob('*') if p.is_file()} == before
     demo = tmp_path / 'new' / 'deep' / 'demo'
     for _ in range(2):  # a missing parent is created; a demo take of its own is replaced
-        result = run(BIN / 'make_demo_take', demo, '--frames', '2', '--size', '32', '32')
+        result = run(BIN / 'mpi08', 'make_demo_take', demo, '--frames', '2', '--size', '32', '32')
         assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in demo.parent.iterdir()) == ['demo']
     file = tmp_path / 'file'
     file.write_text('x')
-    result = run(BIN / 'make_demo_take', file, '--frames', '2', '--size', '32', '32')
+    result = run(BIN / 'mpi08', 'make_demo_take', file, '--frames', '2', '--size', '32', '32')
     assert result.returncode == 1 and 'not a directory' in one_error_line(result)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+#: The verbs of ``mpi08``: each is also an executable of ``ros2 run mpi08_ros``.
 EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull')
 #: Files installed to share/mpi08_ros/ (paths relative to the repository and the share directory).
 INSTALLED_DATA = ('config/playback.yaml', 'config/mpi08.rviz', 'config/foxglove_layout.json',
@@ -31,6 +32,44 @@ def test_package_xml_is_format_3_ament_python_and_parses_with_catkin_pkg():
             'rosgraph_msgs', 'python3-numpy', 'python3-scipy', 'python3-h5py', 'launch',
             'launch_ros'} <= depends
     assert 'rviz2' not in depends  # optional: only `rviz:=true` starts it
+
+
+def test_the_version_is_written_once_and_package_xml_agrees():
+    from importlib.metadata import version
+
+    from catkin_pkg.package import parse_package
+
+    import mpi08_ros
+
+    assert mpi08_ros.__version__ == version('mpi08_ros')
+    assert parse_package(REPO / 'package.xml').version == mpi08_ros.__version__
+    sources = [p for p in REPO.glob('mpi08_ros/**/*.py')
+               if f"'{mpi08_ros.__version__}'" in p.read_text()]
+    assert sources == []  # read from the metadata everywhere, never typed again
+
+
+def test_the_venv_has_one_command_and_no_bare_convert_or_info():
+    bin_dir = Path(sys.executable).parent
+    assert (bin_dir / 'mpi08').exists()
+    for name in EXECUTABLES:  # they would hide ImageMagick's convert and GNU info
+        assert not (bin_dir / name).exists(), name
+    from mpi08_ros.cli.main import VERBS
+
+    assert set(VERBS) == set(EXECUTABLES)
+    setup = (REPO / 'setup.py').read_text()
+    assert f'VERBS = {EXECUTABLES!r}' in setup
+
+
+def test_mpi08_lists_its_verbs_and_refuses_an_unknown_one():
+    bin_dir = Path(sys.executable).parent
+    listing = subprocess.run([str(bin_dir / 'mpi08'), '--help'], capture_output=True, text=True,
+                             timeout=60)
+    assert listing.returncode == 0
+    assert all(f'  {verb} ' in listing.stdout for verb in EXECUTABLES), listing.stdout
+    wrong = subprocess.run([str(bin_dir / 'mpi08'), 'conver', 'x'], capture_output=True,
+                           text=True, timeout=60)
+    assert wrong.returncode == 2 and 'did you mean convert?' in wrong.stderr
+    assert 'Traceback' not in wrong.stderr
 
 
 def test_setup_cfg_installs_executables_where_ros2_run_looks():
@@ -98,7 +137,7 @@ def test_colcon_build_installs_a_ros_package(tmp_path):
         installed = prefix / 'share' / 'mpi08_ros' / source
         assert installed.is_file(), installed
         assert installed.read_bytes() == (REPO / source).read_bytes(), installed
-    for name in EXECUTABLES:
+    for name in EXECUTABLES + ('mpi08',):
         executable = prefix / 'lib' / 'mpi08_ros' / name
         assert executable.exists(), executable
         # As a ROS user would: source the workspace, then run the installed script.

@@ -6,11 +6,11 @@ from dataclasses import fields
 
 import pytest
 
-from mpi08_ros.cli.playback import configure_fastdds
 from mpi08_ros.errors import OptionError
+from mpi08_ros.nodes.playback.config import PlaybackConfig, config_from_values, config_values
+from mpi08_ros.nodes.playback.scheduler import Scheduler, play_order
 from mpi08_ros.options import PLAYBACK_OPTIONS, PLAYBACK_PARAMETERS, StreamOptions, TakeOptions
-from mpi08_ros.playback.config import PlaybackConfig, config_from_values, config_values
-from mpi08_ros.playback.scheduler import Scheduler, play_order
+from mpi08_ros.ros.fastdds import configure_fastdds
 
 
 def test_config_fields_are_the_declared_parameters_with_their_defaults():

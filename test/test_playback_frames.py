@@ -9,12 +9,12 @@ import pytest
 
 from mpi08_ros import open_take
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.mapping.topics import IMAGE_DEPTH
-from mpi08_ros.playback.frames import FramePool
-from mpi08_ros.playback.node import PlaybackNode
-from mpi08_ros.playback.scheduler import PlayItem
-from mpi08_ros.playback.stats import PlaybackStats
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.messages.topics import IMAGE_DEPTH
+from mpi08_ros.nodes.playback.frames import FramePool
+from mpi08_ros.nodes.playback.node import PlaybackNode
+from mpi08_ros.nodes.playback.scheduler import PlayItem
+from mpi08_ros.nodes.playback.stats import PlaybackStats
 
 from domains import next_domain_id
 from ros_helpers import Graph

@@ -19,13 +19,20 @@ from rclpy.parameter import Parameter
 
 from mpi08_ros import open_take
 from mpi08_ros.errors import OptionError
-from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.playback.node import PlaybackNode
+from mpi08_ros.messages import names
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.nodes.playback.node import PlaybackNode
 
 from domains import next_domain_id
-from ros_helpers import NODE, Graph, Listener, frame_topic_names, make_topics, \
-    nodes_started_in, stamp_ns
+from ros_helpers import (
+    NODE,
+    Graph,
+    Listener,
+    frame_topic_names,
+    make_topics,
+    nodes_started_in,
+    stamp_ns,
+)
 
 pytestmark = [pytest.mark.ros]
 FRAME_NS = 25_000_000

@@ -11,8 +11,8 @@ import signal
 
 import pytest
 
-from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stream import TakeStream
+from mpi08_ros.messages import names
+from mpi08_ros.messages.take_stream import TakeStream
 
 from ros_helpers import Listener, NodeProcess, frame_topic_names, make_topics, stamp_ns
 

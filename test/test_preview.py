@@ -15,8 +15,7 @@ from matplotlib.image import imread
 from scipy import ndimage
 
 from mpi08_ros import open_take
-from terminal import run_on_a_terminal
-from mpi08_ros.preview import (
+from mpi08_ros.preview.figure import (
     BACKGROUND_RGB,
     FIGURE_SIZE,
     HULL_COLOR,
@@ -25,8 +24,10 @@ from mpi08_ros.preview import (
     render_preview,
 )
 
+from terminal import run_on_a_terminal
+
 # The console script exists only once the package is reinstalled: run the module.
-PREVIEW = [sys.executable, '-m', 'mpi08_ros.cli.preview']
+PREVIEW = [sys.executable, '-m', 'mpi08_ros', 'preview']
 FRAME = 7
 
 

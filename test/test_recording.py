@@ -13,13 +13,13 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from mpi08_ros import open_take
-from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stamps import DEFAULT_ORIGIN_NS
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.mapping.topics import IMAGE_DEPTH
+from mpi08_ros.messages import names
+from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.messages.topics import IMAGE_DEPTH
+from mpi08_ros.outputs import partial_path
 from mpi08_ros.recording import schemas
 from mpi08_ros.recording.convert import ConvertOptions, convert_take
-from mpi08_ros.recording.outputs import partial_path
 
 FRAME_NS = 25_000_000
 FIXTURES = Path(__file__).parent / 'fixtures' / 'schemas'
@@ -208,7 +208,7 @@ def test_schemas_channels_and_rosbag2_metadata(converted):
 
 
 def test_schema_text_parses_and_matches_independent_definitions(converted):
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     path, _ = converted
     with open(path, 'rb') as stream:

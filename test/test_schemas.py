@@ -51,10 +51,10 @@ def _installed_share() -> Path:
 
 def rihs01(msg_file: Path, package: str) -> str:
     """The RIHS01 hash of a .msg file, computed as rosidl_generate_interfaces does."""
+    import tempfile
+
     from rosidl_adapter.msg import convert_msg_to_idl
     from rosidl_generator_type_description import generate_type_hash
-
-    import tempfile
 
     name = msg_file.stem
     with tempfile.TemporaryDirectory() as tmp:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import find
 
 from mpi08_ros.dataset import SensorFormatError, read_sensor_stream, sanitize_sensor_names
 from mpi08_ros.dataset.sensors import variant_of
 from mpi08_ros.demo import synthetic
-
-from conftest import find
 
 Q1 = '1 0 0 0'
 Q2 = '0.5 0.5 0.5 0.5'

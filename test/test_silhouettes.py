@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import find
 
 from mpi08_ros.dataset import SilhouetteError, read_silhouettes
 from mpi08_ros.dataset.silhouettes import parse_silhouette_name
 from mpi08_ros.demo import writers
-
-from conftest import find
 
 
 def masks_of(silhouettes):

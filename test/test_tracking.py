@@ -14,10 +14,8 @@ from visualization_msgs.msg import Marker
 
 from mpi08_ros import open_take
 from mpi08_ros.geometry import project
-from mpi08_ros.mapping.messages import camera_info_message, camera_pose_message, mesh_marker
-from mpi08_ros.mapping.stamps import time_msg
-from mpi08_ros.tracking import ExactTimeSync, Newest
-from mpi08_ros.tracking.messages import (
+from mpi08_ros.messages.build import camera_info_message, camera_pose_message, mesh_marker
+from mpi08_ros.messages.read import (
     MessageError,
     cloud_points,
     intrinsics,
@@ -26,6 +24,8 @@ from mpi08_ros.tracking.messages import (
     point_cloud,
     world_to_camera,
 )
+from mpi08_ros.messages.stamps import time_msg
+from mpi08_ros.ros.sync import ExactTimeSync, Newest
 
 KEYS = ('a', 'b', 'c')
 

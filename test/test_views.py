@@ -22,11 +22,11 @@ import pytest
 import yaml
 
 from mpi08_ros import open_take
-from mpi08_ros.mapping import names
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.mapping.topics import FRAME, LATCHED, Topic
+from mpi08_ros.messages import names
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.messages.topics import LATCHED, PER_FRAME, Topic
+from mpi08_ros.nodes.playback.config import config_from_values
 from mpi08_ros.options import PLAYBACK_PARAMETERS
-from mpi08_ros.playback.config import config_from_values
 
 REPO = Path(__file__).resolve().parents[1]
 RVIZ = REPO / 'config' / 'mpi08.rviz'
@@ -34,7 +34,7 @@ LAYOUT = REPO / 'config' / 'foxglove_layout.json'
 LAUNCH = REPO / 'launch' / 'playback.launch.py'
 PARAMS = REPO / 'config' / 'playback.yaml'
 PACKAGE = 'mpi08_ros'
-#: The playback node's name (mpi08_ros.playback.node.NODE_NAME, which imports rclpy).
+#: The playback node's name (mpi08_ros.nodes.playback.node.NODE_NAME, which imports rclpy).
 NODE_NAME = 'mpi08_playback'
 PARAMETERS = {option.name: option for option in PLAYBACK_PARAMETERS}
 
@@ -116,7 +116,7 @@ RVIZ_OTHER_CLASSES = {
 RVIZ_COMMON = {'rviz_common/Displays', 'rviz_common/Selection', 'rviz_common/Tool Properties',
                'rviz_common/Views', 'rviz_common/Time', 'rviz_common/Group'}
 #: The QoS strings of rviz_common's qos_profile_property.cpp.
-DURABILITY = {LATCHED: 'Transient Local', FRAME: 'Volatile'}
+DURABILITY = {LATCHED: 'Transient Local', PER_FRAME: 'Volatile'}
 
 
 @pytest.fixture(scope='module')
@@ -345,7 +345,7 @@ def test_playback_yaml_sets_only_declared_parameters_to_allowed_values():
 
 
 def test_the_node_name_is_the_one_the_files_address():
-    from mpi08_ros.playback.node import NODE_NAME as node_name
+    from mpi08_ros.nodes.playback.node import NODE_NAME as node_name
 
     assert node_name == NODE_NAME
 
@@ -392,8 +392,8 @@ def summary_from_launch(path: Path, overrides: dict[str, str], share: Path) -> L
     """Load the launch file with ROS launch, as IncludeLaunchDescription does, and perform
     the substitutions of its arguments and nodes (FindPackageShare finds ``share``)."""
     # launch.launch_context, not `from launch`: type checkers take our launch/ for it.
-    from launch.launch_context import LaunchContext
     from launch.actions import DeclareLaunchArgument
+    from launch.launch_context import LaunchContext
     from launch.launch_description_sources import PythonLaunchDescriptionSource
     from launch.substitutions import LocalSubstitution
     from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions

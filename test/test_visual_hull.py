@@ -24,10 +24,15 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
 from mpi08_ros import open_take
-from mpi08_ros.demo.synthetic import build_humanoid, pose, posed_vertices, small_options, \
-    write_demo_take
-from mpi08_ros.mapping.stamps import frame_of, frame_offset_ns
-from mpi08_ros.tracking.messages import cloud_points
+from mpi08_ros.demo.synthetic import (
+    build_humanoid,
+    pose,
+    posed_vertices,
+    small_options,
+    write_demo_take,
+)
+from mpi08_ros.messages.read import cloud_points
+from mpi08_ros.messages.stamps import frame_of, frame_offset_ns
 
 from ros_helpers import Listener, NodeProcess, stamp_ns
 
@@ -36,7 +41,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 VIEWS = 8
 FRAMES = 40
 VOXEL = 0.02
-HULL = [sys.executable, '-m', 'mpi08_ros.cli.visual_hull']
+HULL = [sys.executable, '-m', 'mpi08_ros', 'visual_hull']
 CLOUD_TOPIC = '/mpi08/visual_hull'
 SUMMARY = re.compile(
     r'carved (\d+) of (\d+) complete frames \(skipped (\d+), rejected (\d+); (\d+) incomplete, '

@@ -13,13 +13,13 @@ from sensor_msgs.msg import PointCloud2
 from mpi08_ros import open_take
 from mpi08_ros.errors import OptionError
 from mpi08_ros.geometry import camera, carve
-from mpi08_ros.mapping import cdr, names
-from mpi08_ros.mapping.messages import camera_info_message, camera_pose_message
-from mpi08_ros.mapping.stamps import time_msg
-from mpi08_ros.mapping.stream import TakeStream
-from mpi08_ros.playback.ros_qos import qos_profile
-from mpi08_ros.tracking.messages import cloud_points, world_to_camera
-from mpi08_ros.tracking.visual_hull import VisualHullNode
+from mpi08_ros.messages import cdr, names
+from mpi08_ros.messages.build import camera_info_message, camera_pose_message
+from mpi08_ros.messages.read import cloud_points, world_to_camera
+from mpi08_ros.messages.stamps import time_msg
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.nodes.visual_hull.node import VisualHullNode
+from mpi08_ros.ros.qos import qos_profile
 
 from domains import next_domain_id
 from ros_helpers import Graph, Listener, nodes_started_in, stamp_ns

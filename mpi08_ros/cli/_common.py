@@ -15,10 +15,10 @@ import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
-from ..dataset import DatasetWarning
-from ..errors import Interrupted, Mpi08Error, OptionError
-from ..options import OPTIONS, Option, StreamOptions, TakeOptions
-from . import startup
+from mpi08_ros import signals
+from mpi08_ros.dataset import DatasetWarning
+from mpi08_ros.errors import Interrupted, Mpi08Error, OptionError
+from mpi08_ros.options import OPTIONS, Option, StreamOptions, TakeOptions
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -46,31 +46,60 @@ def describe_error(exc: Mpi08Error) -> str:
 def run_main(parser: argparse.ArgumentParser, run: Callable[[argparse.Namespace], int],
              argv: Sequence[str] | None = None) -> int:
     """Parse (usage errors exit 2), run, and turn our errors into one line and exit 1."""
+    signals.install()  # a no-op after mpi08_ros.cli.main; not when called from Python
     args = parser.parse_args(argv)
     try:
-        startup.checkpoint()  # a signal during the start-up imports
+        signals.checkpoint()  # a signal during the start-up imports
         return run(args)
     except Mpi08Error as exc:
         print_error(describe_error(exc))
         return EXIT_ERROR
     except Interrupted:
         print_error('interrupted')
-        return startup.exit_code()
+        return signals.exit_code()
     except KeyboardInterrupt:  # main() called from Python, without our handlers
         print_error('interrupted')
         return EXIT_INTERRUPTED
 
 
-def views_argument(text: str) -> list[int]:
-    """``0,1,3`` -> [0, 1, 3] for argparse (ArgumentTypeError -> exit 2)."""
+class _Flatten(argparse.Action):
+    """Joins the values of an array flag, each already split at its commas."""
+
+    def __init__(self, *args: Any, nonempty: bool = False, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.nonempty = nonempty
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        items = [item for value in values for item in value]
+        if self.nonempty and not items:
+            parser.error(f'argument {option_string}: name at least one value')
+        setattr(namespace, self.dest, items)
+
+
+def view_number(text: str) -> int:
+    """One view number for argparse (ArgumentTypeError -> exit 2)."""
     try:
-        views = [int(part) for part in text.split(',') if part.strip()]
+        view = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f'expected view numbers like 0,1,3, got {text!r}') \
-            from None
-    if any(view < 0 for view in views):
+        raise argparse.ArgumentTypeError(f'expected view numbers like 0 1 3 or 0,1,3, got '
+                                         f'{text!r}') from None
+    if view < 0:
         raise argparse.ArgumentTypeError('view numbers are not negative')
-    return views
+    return view
+
+
+def add_array(parser: argparse.ArgumentParser, flag: str, *, metavar: str,
+              element: Callable[[str], Any] = str, nonempty: bool = False,
+              **kwargs: Any) -> None:
+    """An array flag taking ``--flag A B C``, ``--flag A,B,C`` or a mix alike; each value
+    is converted by ``element`` (an argparse type: ArgumentTypeError -> exit 2)."""
+    def split(text: str) -> list[Any]:
+        return [element(part.strip()) for part in text.split(',') if part.strip()]
+    split.__name__ = getattr(element, '__name__', 'value')  # argparse names it in errors
+
+    parser.add_argument(flag, nargs='+', type=split, action=_Flatten, metavar=metavar,
+                        nonempty=nonempty, **kwargs)
 
 
 def _checked(option: Option, convert: Callable[[str], Any]) -> Callable[[str], Any]:
@@ -93,12 +122,13 @@ def add_option(parser: argparse.ArgumentParser, option: Option, **overrides: Any
         kwargs['action'] = argparse.BooleanOptionalAction
     elif option.choices:
         kwargs['choices'] = option.choices
-    elif option.kind == 'int_array':
-        kwargs['type'] = views_argument
-        kwargs['metavar'] = 'N,N,...'
-    elif option.kind == 'string_array':
-        kwargs['nargs'] = '+'
-        kwargs['metavar'] = 'FILE'
+    elif option.kind in ('int_array', 'string_array'):
+        kwargs.update(overrides)
+        help_text = kwargs.pop('help') + ' (several: A B C or A,B,C)'
+        add_array(parser, option.flag, metavar=option.metavar or 'VALUE',
+                  element=view_number if option.kind == 'int_array' else str,
+                  help=help_text, **kwargs)
+        return
     elif option.kind == 'int':
         kwargs['type'] = _checked(option, int)
     elif option.kind == 'double':
@@ -117,7 +147,7 @@ def add_options(parser: argparse.ArgumentParser, options: Iterable[Option]) -> N
 
 def add_take_arguments(parser: argparse.ArgumentParser) -> None:
     """The take directory and the options that find and read a take."""
-    from ..options import TAKE_OPTIONS
+    from mpi08_ros.options import TAKE_OPTIONS
 
     parser.add_argument('take_dir', help='take directory or MPI08 database root')
     add_options(parser, TAKE_OPTIONS)
@@ -135,6 +165,6 @@ def stream_options(args: argparse.Namespace) -> StreamOptions:
 
 def open_take_from_args(args: argparse.Namespace, **changes: Any):
     """open_take with the shared flags (and any changes)."""
-    from ..dataset import open_take
+    from mpi08_ros.dataset import open_take
 
     return open_take(args.take_dir, take_options(args), **changes)

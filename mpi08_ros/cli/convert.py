@@ -18,21 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import OutputError
-from ..options import (
-    COMPRESSION,
-    END_FRAME,
-    MESH_FILE,
-    PROJECTION_DIR,
-    SENSOR_FILE,
-    SILHOUETTE_FILES,
-    START_FRAME,
-    STREAM_OPTIONS,
-    TAKE,
-)
-from ..recording.outputs import describe_write_error
-from . import startup
-from ._common import (
+from mpi08_ros import signals
+from mpi08_ros.cli._common import (
     EXIT_ERROR,
     EXIT_OK,
     add_option,
@@ -46,12 +33,24 @@ from ._common import (
     stream_options,
     take_options,
 )
+from mpi08_ros.options import (
+    COMPRESSION,
+    END_FRAME,
+    MESH_FILE,
+    PROJECTION_DIR,
+    SENSOR_FILE,
+    SILHOUETTE_FILES,
+    START_FRAME,
+    STREAM_OPTIONS,
+    TAKE,
+)
+from mpi08_ros.outputs import output_directory
 
 
 def parser() -> argparse.ArgumentParser:
     """Command-line interface."""
     p = argparse.ArgumentParser(
-        prog='convert', description='Convert an MPI08 take to an MCAP file (ROS 2 profile, CDR '
+        description='Convert an MPI08 take to an MCAP file (ROS 2 profile, CDR '
         'messages) playable with ros2 bag play and Foxglove.')
     add_take_arguments(p)
     p.add_argument('-o', '--output', required=True, metavar='OUT',
@@ -121,8 +120,8 @@ def _progress_bar(total: int, quiet: bool, desc: str = 'convert'):
 
 
 def _convert_options(args: argparse.Namespace):
-    from ..mapping.stamps import DEFAULT_ORIGIN_NS
-    from ..recording.convert import ConvertOptions
+    from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS
+    from mpi08_ros.recording.convert import ConvertOptions
 
     origin = DEFAULT_ORIGIN_NS if args.stamp_origin is None else round(args.stamp_origin * 1e9)
     return ConvertOptions(start_frame=args.start_frame, end_frame=args.end_frame,
@@ -140,8 +139,8 @@ def _summary_line(path, frames: int, messages: int, size: int, seconds: float,
 
 def run(args: argparse.Namespace) -> int:
     """Convert; print a one-line summary."""
-    from ..dataset import frame_range
-    from ..recording.convert import convert_take
+    from mpi08_ros.dataset import frame_range
+    from mpi08_ros.recording.convert import convert_take
 
     _check_usage(args)
     if args.all:
@@ -155,12 +154,12 @@ def run(args: argparse.Namespace) -> int:
     bar = _progress_bar(frames, args.quiet)
 
     def progress(done: int) -> None:
-        startup.checkpoint()  # a stop asked for: convert_take removes what it wrote
+        signals.checkpoint()  # a stop asked for: convert_take removes what it wrote
         if bar is not None:
             bar.update(1)
     began = time.monotonic()
     try:
-        startup.checkpoint()
+        signals.checkpoint()
         summary = convert_take(take, Path(args.output), options, progress=progress)
     finally:
         if bar is not None:
@@ -170,22 +169,6 @@ def run(args: argparse.Namespace) -> int:
         print(_summary_line(summary.path, frames, summary.messages, summary.bytes, seconds,
                             take.fps))
     return EXIT_OK
-
-
-def _output_directory(path: Path) -> Path:
-    """``-o`` with --all: an existing directory, or a new one in an existing directory."""
-    if path.is_dir():
-        return path
-    if path.exists():
-        raise OutputError(path, f'cannot write to {path}: with --all, -o names a directory')
-    if not path.parent.is_dir():
-        raise OutputError(path, f'cannot create {path}: the directory {path.parent} does not '
-                          f'exist')
-    try:
-        path.mkdir()
-    except OSError as exc:
-        raise OutputError(path, f'cannot create {path}: {describe_write_error(exc)}') from None
-    return path
 
 
 class _BatchDisplay:
@@ -264,8 +247,8 @@ def _run_all(args: argparse.Namespace) -> int:
     """Every take under the root, one process each; exit 1 if any failed."""
     from dataclasses import replace
 
-    from ..dataset import DiscoveryError, FrameRangeError, frame_range, list_takes
-    from ..recording.batch import BatchJob, convert_all
+    from mpi08_ros.dataset import DiscoveryError, FrameRangeError, frame_range, list_takes
+    from mpi08_ros.recording.batch import BatchJob, convert_all
 
     options = _convert_options(args)
     base = take_options(args)
@@ -273,7 +256,7 @@ def _run_all(args: argparse.Namespace) -> int:
     if not listings:
         raise DiscoveryError(Path(args.take_dir), 'no silhouette files (MPI_<actor>_<seq>_'
                              '<take>_<fps>_<view>.mat or .dat) found under this directory')
-    out_dir = _output_directory(Path(args.output))
+    out_dir = output_directory(Path(args.output))
     jobs = [BatchJob(Path(args.take_dir), t.take, out_dir / f'{t.take}.mcap',
                      replace(base, take=t.take), options, args.force, describe_error)
             for t in listings]
@@ -291,7 +274,7 @@ def _run_all(args: argparse.Namespace) -> int:
     display = _BatchDisplay(listings, args.quiet, frames_of)
     began = time.monotonic()
     try:
-        outcomes = convert_all(jobs, workers, display.event, stop=startup.STOP)
+        outcomes = convert_all(jobs, workers, display.event, stop=signals.STOP)
     finally:
         display.close()
     seconds = time.monotonic() - began

@@ -15,8 +15,7 @@ import argparse
 import json
 import sys
 
-from ..options import STREAM_OPTIONS
-from ._common import (
+from mpi08_ros.cli._common import (
     EXIT_ERROR,
     EXIT_OK,
     add_options,
@@ -29,6 +28,7 @@ from ._common import (
     stream_options,
     take_options,
 )
+from mpi08_ros.options import STREAM_OPTIONS
 
 #: Frames the consistency check carves (evenly spaced over the take).
 GEOMETRY_FRAMES = 5
@@ -37,7 +37,7 @@ GEOMETRY_FRAMES = 5
 def parser() -> argparse.ArgumentParser:
     """Command-line interface."""
     p = argparse.ArgumentParser(
-        prog='info', description='Inspect and validate an MPI08 take: files, frames, views, '
+        description='Inspect and validate an MPI08 take: files, frames, views, '
         'sensors, mesh and calibration checks.')
     add_take_arguments(p)
     add_options(p, [o for o in STREAM_OPTIONS if o.name in ('frame_prefix', 'world_frame')])
@@ -46,83 +46,6 @@ def parser() -> argparse.ArgumentParser:
                    help='skip the consistency check of silhouettes and calibration (a visual '
                    f'hull carved from {GEOMETRY_FRAMES} evenly spaced frames)')
     return p
-
-
-def summary(take, frames) -> dict:
-    """The take's facts as a JSON-ready dict (the ``--json`` output); ``frames`` are the
-    stream's frame ids (:class:`~mpi08_ros.mapping.names.FrameIds`)."""
-    from ..mapping import names
-
-    width, height = take.image_size()
-    files = take.files
-    return {
-        'take': take.take_id,
-        'actor': files.actor, 'sequence': files.sequence, 'take_number': files.take,
-        'frames': take.num_frames,
-        'fps': take.fps,
-        'duration_s': take.num_frames / take.fps,
-        'views': list(take.views),
-        'image_size': [width, height],
-        'orientations': take.orientation_variant,
-        'sensors': [{'name': name, 'label': label, 'joint_id': int(joint),
-                     'topic': names.absolute(names.imu_topic(name)), 'frame_id': frames.imu(name)}
-                    for name, joint, label in zip(take.sensors.names, take.sensors.joint_ids,
-                                                  take.sensors.body_parts)],
-        'mesh': {'vertices': take.mesh.num_vertices, 'faces': take.mesh.num_faces,
-                 'joints': take.mesh.num_joints,
-                 'skinning_weights': take.mesh.num_skinning_weights,
-                 'face_index_base': take.mesh.face_index_base,
-                 'height_m': take.mesh.height() * take.length_unit.scale},
-        'length_unit': {'unit': take.length_unit.unit, 'reason': take.length_unit.reason},
-        'up_axis': take.world.up_axis,
-        'world_frame': frames.world,
-        'calibration': {f'{view:02d}': {
-            'p_relative_error': take.cameras[view].p_error,
-            'rotation_orthonormality_error': take.cameras[view].orthonormality_error,
-            'rotation_correction': take.cameras[view].rotation_correction,
-            'centre_m': take.world.points(take.cameras[view].centre).tolist(),
-            'frame_id': frames.camera(view)} for view in take.views},
-        'rle': {f'{view:02d}': {'layout': take.silhouettes[view].layout,
-                                'order': take.silhouettes[view].order}
-                for view in take.views},
-        'rle_order': _rle_order(take),
-        'files': {
-            'root': str(files.root),
-            'mesh': str(files.mesh),
-            'sensors': {variant: str(path) for variant, path in sorted(files.sensors.items())},
-            'projections': {f'{view:02d}': str(path) for view, path in files.projections.items()},
-            'silhouettes': {f'{view:02d}': str(path) for view, path in files.silhouettes.items()},
-            'skipped_views': {f'{view:02d}': why for view, why in files.skipped_views.items()},
-        },
-        'warnings': [str(warning) for warning in take.warnings],
-    }
-
-
-def _rle_order(take) -> dict:
-    """How the RLE pixel order was chosen (``auto``: both orders' hull IoU)."""
-    decision = take.rle_order_decision
-    order = take.silhouettes[take.views[0]].order
-    if decision is None:
-        return {'order': order, 'chosen_by': 'option'}
-    return {'order': order, 'chosen_by': 'auto', 'decided': decision.order is not None,
-            'iou': decision.iou, 'coverage': decision.coverage, 'frames': decision.frames,
-            'reason': decision.reason}
-
-
-def geometry_summary(report) -> dict:
-    """The consistency report (:class:`~mpi08_ros.geometry.ConsistencyReport`) as ``info``
-    shows it: verdict, frames, voxel size, IoU and mesh projection per view, warnings."""
-    return {
-        'verdict': report.verdict, 'frames': report.frames,
-        'voxel_size_m': report.voxel_size_m, 'iou_mean': report.iou_mean,
-        'other_order_iou_mean': report.other_order_iou_mean,
-        'views': {f'{v.view:02d}': {'iou': v.iou_mean, 'iou_per_frame': v.iou_per_frame,
-                                    'coverage': v.coverage_mean,
-                                    'mesh_in_front': v.mesh_in_front,
-                                    'mesh_in_image': v.mesh_in_image}
-                  for v in report.views},
-        'warnings': report.warnings, 'seconds': round(report.seconds, 3),
-    }
 
 
 def _percent(value) -> str:
@@ -195,7 +118,7 @@ def _print_listing(root: str, listings) -> None:
 
 def run_listing(args: argparse.Namespace, inventory) -> int:
     """Every take under a root: 0, or 1 if any could not be read."""
-    from ..dataset import take_listings
+    from mpi08_ros.dataset import take_listings
 
     listings = take_listings(inventory, take_options(args))
     if args.json:
@@ -215,20 +138,20 @@ def run_listing(args: argparse.Namespace, inventory) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Print the take's summary; list the takes at a root with several."""
-    from ..dataset import TakeListing, scan
+    from mpi08_ros.dataset import TakeListing, scan
 
     if not args.take and not args.silhouette_files:
         inventory = scan(args.take_dir)
         if len(inventory.take_ids()) > 1:
             return run_listing(args, inventory)
-    from ..mapping.names import FrameIds
+    from mpi08_ros.dataset import take_consistency
+    from mpi08_ros.messages.description import geometry_summary, take_summary
+    from mpi08_ros.messages.names import FrameIds
 
     take = open_take_from_args(args)
     print_warnings(take.warnings)
-    info = summary(take, FrameIds.of(stream_options(args)))
+    info = take_summary(take, FrameIds.of(stream_options(args)))
     if args.geometry:
-        from ..geometry import take_consistency
-
         # With rle_order auto both orders were carved already; otherwise check the other.
         report = take_consistency(take, GEOMETRY_FRAMES,
                                   check_order=take.rle_order_decision is None)

@@ -14,11 +14,11 @@ import shutil
 import sys
 from pathlib import Path
 
-from ..errors import OutputError
-from ..options import RLE_LAYOUTS, RLE_ORDERS
-from ..recording.outputs import describe_write_error
-from . import startup
-from ._common import EXIT_OK, run_main, views_argument
+from mpi08_ros import signals
+from mpi08_ros.cli._common import EXIT_OK, add_array, run_main, view_number
+from mpi08_ros.errors import OutputError
+from mpi08_ros.options import RLE_LAYOUTS, RLE_ORDERS
+from mpi08_ros.outputs import describe_write_error
 
 #: Marks a directory written by make_demo_take (so a rerun may replace it).
 MARKER = '.mpi08_demo_take'
@@ -38,30 +38,27 @@ def _side(text: str) -> int:
     return value
 
 
-def _views(text: str) -> list[int]:
-    views = views_argument(text)
-    if not views:
-        raise argparse.ArgumentTypeError('name at least one view')
-    return views
-
-
 def parser() -> argparse.ArgumentParser:
     """Command-line interface."""
     p = argparse.ArgumentParser(
-        prog='make_demo_take',
         description='Write a small, geometrically consistent synthetic MPI08 take: a '
         'humanoid mesh with skeleton, calibrated cameras, silhouettes of the projected '
         'mesh and five IMUs in all three calibration variants.')
     p.add_argument('out_dir', help='directory to write (created if missing)')
     p.add_argument('--frames', type=_frames, default=80,
                    help='frames (default 80: 2 s at 40 fps)')
-    p.add_argument('--views', type=_views, default=[0, 1, 2, 3],
-                   help='views to write, e.g. 0,1,2,3 (default)')
+    add_array(p, '--views', metavar='VIEW', element=view_number, default=[0, 1, 2, 3],
+              nonempty=True,
+              help='views to write: 0 1 2 3 (the default) or 0,1,2,3')
     p.add_argument('--size', type=_side, nargs=2, metavar=('W', 'H'), default=(1004, 1004),
                    help='image size (default 1004 1004, as MPI08)')
-    p.add_argument('--rle-layout', choices=RLE_LAYOUTS, default='A')
-    p.add_argument('--rle-order', choices=RLE_ORDERS, default='column')
-    p.add_argument('--mat-version', choices=('5', '7.3'), default='5')
+    p.add_argument('--rle-layout', choices=RLE_LAYOUTS, default='A',
+                   help='run-length layout of the silhouettes (A: runs from background; B: '
+                   'first pixel value, then runs; C: value, count pairs)')
+    p.add_argument('--rle-order', choices=RLE_ORDERS, default='column',
+                   help='pixel order of the runs (column: MATLAB img(:))')
+    p.add_argument('--mat-version', choices=('5', '7.3'), default='5',
+                   help='MATLAB file version of the .mat silhouettes (7.3 = HDF5)')
     return p
 
 
@@ -75,15 +72,15 @@ def _check_target(out: Path) -> None:
 
 def write_take(out: Path, options) -> None:
     """Write the demo take to ``out`` atomically (see the module docstring)."""
-    from ..demo.synthetic import write_demo_take
+    from mpi08_ros.demo.synthetic import write_demo_take
 
     _check_target(out)
     staging = out.with_name(f'{out.name}.{os.getpid()}.partial')
     previous = out.with_name(f'{out.name}.{os.getpid()}.previous')
     try:
         # creates missing parent directories; a stop asked for ends it at the next frame
-        write_demo_take(staging, options, progress=startup.checkpoint)
-        startup.checkpoint()
+        write_demo_take(staging, options, progress=signals.checkpoint)
+        signals.checkpoint()
         (staging / MARKER).write_text('written by mpi08_ros make_demo_take\n')
         if out.exists():
             out.rename(previous)
@@ -97,7 +94,7 @@ def write_take(out: Path, options) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the take; print where it went."""
-    from ..demo.synthetic import DemoOptions
+    from mpi08_ros.demo.synthetic import DemoOptions
 
     width, height = args.size
     options = DemoOptions(frames=args.frames, views=tuple(args.views), width=width,

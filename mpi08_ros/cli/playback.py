@@ -10,66 +10,30 @@ line and exits 1.
 from __future__ import annotations
 
 import argparse
-import os
 import threading
-from collections.abc import MutableMapping, Sequence
-from pathlib import Path
 
-from ..options import PLAYBACK_PARAMETERS, Option, describe_value
-from ._common import EXIT_ERROR
-from ._ros import created_node, node_main, ros_session
-
-
-def _default_text(option: Option) -> str:
-    return f"'{option.default}'" if option.kind == 'string' else describe_value(option.default)
-
-
-def parameter_table(options: Sequence[Option] = PLAYBACK_PARAMETERS) -> str:
-    """The parameter table of a node's ``--help`` (``playback``'s by default): one line per
-    parameter."""
-    lines = []
-    for option in options:
-        allowed = f' [{" | ".join(option.choices)}]' if option.choices else ''
-        lines.append(f'  {option.name:<30} {option.kind:<12} default {_default_text(option):<14} '
-                     f'{option.help}{allowed}')
-    return '\n'.join(lines) + '\n'
+from mpi08_ros.cli._common import EXIT_ERROR
+from mpi08_ros.options import PLAYBACK_PARAMETERS
+from mpi08_ros.ros.fastdds import configure_fastdds
+from mpi08_ros.ros.parameters import parameter_table
+from mpi08_ros.ros.session import created_node, node_main, ros_session
 
 
 def parser() -> argparse.ArgumentParser:
     """The non-ROS command line (only --help); parameters come as ROS arguments."""
     return argparse.ArgumentParser(
-        prog='playback', formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Play an MPI08 take as ROS 2 topics (IMU, camera_info, silhouettes, mesh) '
         'at its frame rate, like ros2 bag play.',
-        epilog='parameters (--ros-args -p name:=value):\n' + parameter_table() +
+        epilog='parameters (--ros-args -p name:=value):\n' + parameter_table(PLAYBACK_PARAMETERS) +
         '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)')
-
-
-_DDS_SETTINGS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE',
-                 'FASTDDS_BUILTIN_TRANSPORTS')
-
-
-def configure_fastdds(environ: MutableMapping[str, str] = os.environ) -> str | None:
-    """Use our large-shared-memory Fast DDS profile unless the user configured DDS.
-
-    Returns the profile path when it was applied. Must run before rclpy.init.
-    """
-    if environ.get('MPI08_ROS_FASTDDS_PROFILE', '1').lower() in ('0', 'false', 'no', 'off'):
-        return None
-    if environ.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') != 'rmw_fastrtps_cpp':
-        return None
-    if any(environ.get(name) for name in _DDS_SETTINGS):
-        return None
-    profile = Path(__file__).resolve().parents[1] / 'playback' / 'fastdds_large_data.xml'
-    environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
-    return str(profile)
 
 
 def run(argv: list[str]) -> int:
     """Start rclpy and the node, spin until the take ends or a signal arrives."""
     from rclpy.executors import SingleThreadedExecutor
 
-    from ..playback.node import NODE_NAME, PlaybackNode, name_os_thread
+    from mpi08_ros.nodes.playback.node import NODE_NAME, PlaybackNode, name_os_thread
 
     configure_fastdds()
     with ros_session(argv, NODE_NAME) as (stop, logger), \

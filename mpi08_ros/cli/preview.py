@@ -12,16 +12,22 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..options import FRAME
-from . import startup
-from ._common import EXIT_OK, add_option, add_take_arguments, open_take_from_args, \
-    print_warnings, run_main
+from mpi08_ros import signals
+from mpi08_ros.cli._common import (
+    EXIT_OK,
+    add_option,
+    add_take_arguments,
+    open_take_from_args,
+    print_warnings,
+    run_main,
+)
+from mpi08_ros.options import FRAME
 
 
 def parser() -> argparse.ArgumentParser:
     """Command-line interface."""
     p = argparse.ArgumentParser(
-        prog='preview', description='Draw one frame of an MPI08 take as a PNG: silhouettes '
+        description='Draw one frame of an MPI08 take as a PNG: silhouettes '
         'with the reprojected visual hull and its IoU, the camera rig, the IMU quaternions '
         'and the take\'s facts.')
     add_take_arguments(p)
@@ -47,7 +53,7 @@ def _progress_bar(total: int, quiet: bool):
 
 def run(args: argparse.Namespace) -> int:
     """Draw and write the preview; print where it went."""
-    from ..preview import STEPS, write_preview
+    from mpi08_ros.preview import STEPS, write_preview
 
     take = open_take_from_args(args)
     if not args.quiet:
@@ -56,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     def step(name: str) -> None:
         if name != 'write':  # once written, the preview is done: a stop changes nothing
-            startup.checkpoint()  # a stop asked for: the PNG's .partial is removed
+            signals.checkpoint()  # a stop asked for: the PNG's .partial is removed
         if bar is not None:
             bar.set_postfix_str(name, refresh=False)
             bar.update(1)

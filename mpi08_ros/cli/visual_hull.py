@@ -12,16 +12,16 @@ from __future__ import annotations
 
 import argparse
 
-from ..options import VISUAL_HULL_PARAMETERS
-from ._common import EXIT_ERROR
-from ._ros import created_node, node_main, ros_session
-from .playback import parameter_table
+from mpi08_ros.cli._common import EXIT_ERROR
+from mpi08_ros.options import VISUAL_HULL_PARAMETERS
+from mpi08_ros.ros.parameters import parameter_table
+from mpi08_ros.ros.session import created_node, node_main, ros_session
 
 
 def parser() -> argparse.ArgumentParser:
     """The non-ROS command line (only --help); parameters come as ROS arguments."""
     return argparse.ArgumentParser(
-        prog='visual_hull', formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description='Carve the visual hull of every frame of a playing MPI08 stream '
         '(mpi08/cam<NN>/silhouette + camera_info, paired by stamp; extrinsics from the '
         'latched mpi08/cam<NN>/pose) and publish it on mpi08/visual_hull '
@@ -34,7 +34,7 @@ def run(argv: list[str]) -> int:
     """Start rclpy and the node; spin until a signal arrives (or the node fails)."""
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from ..tracking.visual_hull import NODE_NAME, VisualHullNode
+    from mpi08_ros.nodes.visual_hull.node import NODE_NAME, VisualHullNode
 
     with ros_session(argv, NODE_NAME) as (stop, logger), \
             created_node(lambda: VisualHullNode(stop=stop), logger) as node:

@@ -17,7 +17,7 @@ from typing import IO, NamedTuple, Union
 
 import numpy as np
 
-from .errors import DatasetError
+from mpi08_ros.dataset.errors import DatasetError
 
 #: A parser input: a file path or an already opened text/binary stream.
 Source = Union[str, os.PathLike, IO[str], IO[bytes]]

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._text import Source, parse_floats, read_text, source_path, token_lines
-from .errors import CameraFormatError, DatasetWarning
+from mpi08_ros.dataset._text import Source, parse_floats, read_text, source_path, token_lines
+from mpi08_ros.dataset.errors import CameraFormatError, DatasetWarning
 
 BLOCK_SHAPES = {'P': (3, 4), 'K': (3, 3), 'M': (4, 4)}
 #: Tolerance for K's zero entries and K[2,2] = 1, relative to K's largest entry.

@@ -18,11 +18,11 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._text import describe_os_error
-from .cameras import view_of
-from .errors import DatasetWarning, DiscoveryError
-from .sensors import VARIANTS, variant_of
-from .silhouettes import SilhouetteName, parse_silhouette_name
+from mpi08_ros.dataset._text import describe_os_error
+from mpi08_ros.dataset.cameras import view_of
+from mpi08_ros.dataset.errors import DatasetWarning, DiscoveryError
+from mpi08_ros.dataset.sensors import VARIANTS, variant_of
+from mpi08_ros.dataset.silhouettes import SilhouetteName, parse_silhouette_name
 
 #: Actors of the MPI08 database, used to tell one actor's files from another's.
 KNOWN_ACTORS = ('ab', 'br', 'hb', 'mm')

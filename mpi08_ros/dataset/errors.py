@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import Mpi08Error
+from mpi08_ros.errors import Mpi08Error
 
 
 def _location(path: Path | str | None, line: int | None, frame: int | None) -> str:

@@ -15,13 +15,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ..errors import Mpi08Error
-from ..options import TakeOptions
-from .discovery import Inventory, scan
-from .errors import DatasetWarning
-from .sensors import read_sensor_header
-from .silhouettes import read_silhouette_header
-from .take import DEFAULT_FPS, Take, common_length, select_files, selected_views
+from mpi08_ros.dataset.discovery import Inventory, scan
+from mpi08_ros.dataset.errors import DatasetWarning
+from mpi08_ros.dataset.sensors import read_sensor_header
+from mpi08_ros.dataset.silhouettes import read_silhouette_header
+from mpi08_ros.dataset.take import DEFAULT_FPS, Take, common_length, select_files, selected_views
+from mpi08_ros.errors import Mpi08Error
+from mpi08_ros.options import TakeOptions
 
 
 @dataclass(frozen=True)

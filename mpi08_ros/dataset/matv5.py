@@ -24,8 +24,8 @@ from typing import BinaryIO
 
 import numpy as np
 
-from ._text import describe_os_error
-from .errors import SilhouetteError
+from mpi08_ros.dataset._text import describe_os_error
+from mpi08_ros.dataset.errors import SilhouetteError
 
 try:  # ISA-L inflates 3-4x faster than zlib
     from isal.isal_zlib import decompressobj as _inflater

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._text import (
+from mpi08_ros.dataset._text import (
     Source,
     expect_count,
     parse_floats,
@@ -26,7 +26,7 @@ from ._text import (
     source_path,
     token_lines,
 )
-from .errors import DatasetWarning, MeshFormatError
+from mpi08_ros.dataset.errors import DatasetWarning, MeshFormatError
 
 #: Tolerance on |axis| - 1 below which joint axes are taken as unit vectors.
 AXIS_TOLERANCE = 1e-3

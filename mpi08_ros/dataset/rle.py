@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..options import RLE_LAYOUTS, RLE_ORDERS
+from mpi08_ros.options import RLE_LAYOUTS, RLE_ORDERS
 
 try:  # our C decoder (optional, built by setup.py): 3x faster than numpy's path
-    from . import _rlefill
+    from mpi08_ros.dataset import _rlefill
 except ImportError:  # pragma: no cover - a pure-Python install decodes with numpy
     _rlefill = None  # type: ignore[assignment]
 

@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..options import ORIENTATIONS
-from ._text import (
+from mpi08_ros.dataset._text import (
     Source,
     describe_os_error,
     header_pairs,
@@ -30,7 +29,8 @@ from ._text import (
     source_path,
     token_lines,
 )
-from .errors import DatasetWarning, SensorFormatError
+from mpi08_ros.dataset.errors import DatasetWarning, SensorFormatError
+from mpi08_ros.options import ORIENTATIONS
 
 #: Orientation variants by file-name prefix, longest first so it wins.
 VARIANT_PREFIXES: tuple[tuple[str, str], ...] = (

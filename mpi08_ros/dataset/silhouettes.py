@@ -22,9 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..options import RLE_LAYOUT, RLE_ORDER
-from . import matv5, rle
-from ._text import (
+from mpi08_ros.dataset import matv5, rle
+from mpi08_ros.dataset._text import (
     decode_bytes,
     describe_os_error,
     header_pairs,
@@ -33,8 +32,9 @@ from ._text import (
     parse_ints,
     read_source_bytes,
 )
-from .errors import DatasetWarning, SilhouetteError
-from .runstore import RunStore
+from mpi08_ros.dataset.errors import DatasetWarning, SilhouetteError
+from mpi08_ros.dataset.runstore import RunStore
+from mpi08_ros.options import RLE_LAYOUT, RLE_ORDER
 
 #: Images larger than this many pixels are refused (MPI08's are 1004 x 1004).
 MAX_PIXELS = 1 << 26

@@ -4,27 +4,27 @@ from __future__ import annotations
 
 import hashlib
 import os
-from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import OptionError
-from ..geometry.consistency import OrderDecision, decide_rle_order, sample_frames
-from ..geometry.projection import camera
-from ..options import SENSOR_NAMES, VIEWS, TakeOptions
-from .cameras import Camera, read_camera
-from .discovery import Inventory, TakeFiles, scan, select_take
-from ._text import describe_os_error
-from .errors import DatasetError, DatasetWarning
-from .mesh import Mesh, read_mesh
-from .rle import fill_mask
-from .sensors import SensorStream, read_sensor_stream
-from .silhouettes import Silhouettes, read_silhouettes
-from .world import LengthUnit, WorldConvention, decide_length_unit
+from mpi08_ros.dataset._text import describe_os_error
+from mpi08_ros.dataset.cameras import Camera, read_camera
+from mpi08_ros.dataset.discovery import Inventory, TakeFiles, scan, select_take
+from mpi08_ros.dataset.errors import DatasetError, DatasetWarning
+from mpi08_ros.dataset.mesh import Mesh, read_mesh
+from mpi08_ros.dataset.rle import fill_mask
+from mpi08_ros.dataset.sensors import SensorStream, read_sensor_stream
+from mpi08_ros.dataset.silhouettes import Silhouettes, read_silhouettes
+from mpi08_ros.dataset.world import LengthUnit, WorldConvention, decide_length_unit
+from mpi08_ros.errors import OptionError
+from mpi08_ros.geometry.consistency import OrderDecision, decide_rle_order, sample_frames
+from mpi08_ros.geometry.projection import camera
+from mpi08_ros.options import SENSOR_NAMES, VIEWS, TakeOptions
 
 #: The frame rate of the MPI08 recordings, used if a file states none.
 DEFAULT_FPS = 40.0

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..options import LENGTH_SCALES, LENGTH_UNIT, UP_AXIS
+from mpi08_ros.options import LENGTH_SCALES, LENGTH_UNIT, UP_AXIS
 
 LENGTH_UNITS = LENGTH_SCALES
 #: Largest bounding-box extent (in file units) of a person, per unit.

@@ -6,8 +6,8 @@ import os
 import shutil
 from pathlib import Path
 
-from .. import __version__
-from .synthetic import write_demo_take
+from mpi08_ros import __version__
+from mpi08_ros.demo.synthetic import write_demo_take
 
 
 def demo_take_dir() -> Path:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset.world import matrix_to_quaternion_wxyz, quat_multiply
-from . import writers
+from mpi08_ros.dataset.world import matrix_to_quaternion_wxyz, quat_multiply
+from mpi08_ros.demo import writers
 
 #: Listed joints: name, id, parent id, rest position (mm), rotation axis, ball.
 #: The root (id 0, the pelvis at (0, 950, 0)) is not listed, as in MPI08.

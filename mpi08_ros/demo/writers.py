@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dataset import rle
+from mpi08_ros.dataset import rle
 
 
 @dataclass(frozen=True)

@@ -4,19 +4,19 @@ silhouette consistency and the RLE pixel-order decision.
 Everything is in the dataset's own units and frames: world points in the file's
 length unit (y-up world), ``M`` (4, 4) world to camera, ``P = [K | 0] M``, pixel
 coordinates (u = column, v = row) with [0, 0] the centre of the top-left pixel.
-No module here imports :mod:`mpi08_ros.dataset` at import time, so the dataset
-layer can call geometry while it opens a take.
+Arrays in, arrays out: nothing here imports the package beyond :mod:`mpi08_ros.errors`
+and :mod:`mpi08_ros.options`, so the dataset layer can call geometry while it opens a
+take (:mod:`mpi08_ros.dataset.take_geometry` applies these functions to a whole take).
 
 - :mod:`.projection`: :func:`project` (pixels, depth, in-image), :class:`PinholeCamera`,
   :func:`common_view_centre`.
 - :mod:`.hull`: :func:`hull_bounds`, :func:`plan_grid` (capped: :class:`GridTooLarge`),
   :func:`carve` (coarse to fine), :func:`reproject`, :func:`silhouette_iou`.
-- :mod:`.consistency`: :func:`check_consistency` / :func:`take_consistency`
-  (:class:`ConsistencyReport`), :func:`decide_rle_order` / :func:`take_rle_order`
-  (:class:`OrderDecision`).
+- :mod:`.consistency`: :func:`check_consistency` (:class:`ConsistencyReport`),
+  :func:`decide_rle_order` (:class:`OrderDecision`).
 """
 
-from .consistency import (
+from mpi08_ros.geometry.consistency import (
     IOU_WARN,
     ORDER_MARGIN,
     ORDER_MIN_IOU,
@@ -27,11 +27,8 @@ from .consistency import (
     decide_rle_order,
     mesh_projection,
     sample_frames,
-    take_cameras,
-    take_consistency,
-    take_rle_order,
 )
-from .hull import (
+from mpi08_ros.geometry.hull import (
     DEFAULT_VOXEL_SIZE_M,
     MAX_CANDIDATES,
     MAX_VOXELS,
@@ -48,7 +45,7 @@ from .hull import (
     silhouette_iou,
     silhouette_overlap,
 )
-from .projection import (
+from mpi08_ros.geometry.projection import (
     PinholeCamera,
     Projection,
     camera,
@@ -65,6 +62,5 @@ __all__ = [
     'PinholeCamera', 'Projection', 'ViewConsistency', 'VoxelGrid', 'camera', 'carve',
     'check_consistency', 'common_view_centre', 'decide_rle_order', 'default_grid', 'hull_bounds',
     'in_image', 'mesh_projection', 'pixel_indices', 'plan_grid', 'project', 'projection_matrix',
-    'reproject', 'sample_frames', 'silhouette_iou', 'silhouette_overlap', 'take_cameras',
-    'take_consistency', 'take_rle_order',
+    'reproject', 'sample_frames', 'silhouette_iou', 'silhouette_overlap',
 ]

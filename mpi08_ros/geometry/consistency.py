@@ -29,11 +29,11 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from .hull import (
+from mpi08_ros.geometry.hull import (
     DEFAULT_VOXEL_SIZE_M,
     IOU_STEP,
     MAX_CANDIDATES,
@@ -46,7 +46,7 @@ from .hull import (
     plan_grid,
     silhouette_overlap,
 )
-from .projection import PinholeCamera, camera, project
+from mpi08_ros.geometry.projection import PinholeCamera, project
 
 #: A view whose mean IoU is below this is reported as inconsistent.
 IOU_WARN = 0.5
@@ -503,109 +503,3 @@ def decide_rle_order(cameras: Mapping[int, PinholeCamera], masks: OrderedMaskSou
         reason += ' (' + '; '.join(notes) + ')'
     return OrderDecision(order=chosen, iou=iou, coverage=coverage, frames=frames, reason=reason,
                          min_iou=min_iou, margin=margin, seconds=time.perf_counter() - began)
-
-
-# --- take-level conveniences (duck-typed) -----------------------------------------------
-
-class _CameraLike(Protocol):
-    @property
-    def K(self) -> np.ndarray: ...
-
-    @property
-    def M(self) -> np.ndarray: ...
-
-
-class _MeshLike(Protocol):
-    @property
-    def vertices(self) -> np.ndarray: ...
-
-
-class _LengthUnitLike(Protocol):
-    @property
-    def scale(self) -> float: ...
-
-
-class TakeLike(Protocol):
-    """What the take-level functions use of a take (:class:`mpi08_ros.dataset.Take`
-    has it); ``silhouettes[v].foreground_runs(f)`` and ``.order`` are used where
-    present, to decode the runs in either pixel order."""
-
-    @property
-    def views(self) -> Sequence[int]: ...
-
-    @property
-    def cameras(self) -> Mapping[int, _CameraLike]: ...
-
-    @property
-    def mesh(self) -> _MeshLike: ...
-
-    @property
-    def num_frames(self) -> int: ...
-
-    @property
-    def length_unit(self) -> _LengthUnitLike: ...
-
-    def mask(self, view: int, frame: int) -> np.ndarray: ...
-
-    def image_size(self, view: int) -> tuple[int, int]: ...
-
-
-def take_cameras(take: TakeLike) -> dict[int, PinholeCamera]:
-    """view -> :class:`PinholeCamera` of a take's calibrated views (duck-typed:
-    ``take.views``, ``take.cameras[v].K``/``.M``, ``take.image_size(v)``)."""
-    return {view: camera(take.cameras[view].K, take.cameras[view].M, take.image_size(view))
-            for view in take.views}
-
-
-def _take_ordered_masks(take: TakeLike) -> OrderedMaskSource | None:
-    """``masks(view, frame, order)`` decoding the take's runs in either pixel order,
-    or None if the take does not expose its runs (duck typing:
-    ``take.silhouettes[v].foreground_runs(f)``)."""
-    silhouettes = getattr(take, 'silhouettes', None)
-    if silhouettes is None or not all(hasattr(silhouettes.get(view), 'foreground_runs')
-                                      for view in take.views):
-        return None
-    # Imported at call time: geometry must import without the dataset layer
-    # (which will call geometry while it opens a take).
-    from ..dataset.rle import fill_mask
-
-    def masks(view: int, frame: int, order: str) -> np.ndarray:
-        width, height = take.image_size(view)
-        return fill_mask(silhouettes[view].foreground_runs(frame), height, width, order)
-    return masks
-
-
-def take_consistency(take: TakeLike, num_frames: int = 5, *, check_order: bool = True,
-                     **options: Any) -> ConsistencyReport:
-    """:func:`check_consistency` on ``num_frames`` evenly spaced frames of a take.
-
-    Uses ``take.views``, ``take.cameras[v].K``/``.M``, ``take.mask(v, f)``,
-    ``take.mesh.vertices``, ``take.image_size(v)``, ``take.num_frames`` and
-    ``take.length_unit.scale``. With ``check_order`` (and a take whose
-    ``silhouettes[v]`` have ``foreground_runs(f)`` and ``order``), the other RLE
-    pixel order is checked too (doubles the time). ``options`` go to
-    :func:`check_consistency`.
-    """
-    other = None
-    ordered = _take_ordered_masks(take) if check_order else None
-    if ordered is not None:
-        silhouettes = getattr(take, 'silhouettes', {})
-        current = {view: getattr(silhouettes[view], 'order', 'column') for view in take.views}
-
-        def other(view: int, frame: int) -> np.ndarray:
-            return ordered(view, frame, 'row' if current[view] == 'column' else 'column')
-    return check_consistency(take_cameras(take), take.mask,
-                             sample_frames(take.num_frames, num_frames), take.mesh.vertices,
-                             take.length_unit.scale, other_order=other, **options)
-
-
-def take_rle_order(take: TakeLike, num_frames: int = 3, **options: Any) -> OrderDecision:
-    """:func:`decide_rle_order` on ``num_frames`` evenly spaced frames of a take,
-    decoding ``take.silhouettes[v].foreground_runs(f)`` in both orders."""
-    masks = _take_ordered_masks(take)
-    if masks is None:
-        raise TypeError('the take does not expose its silhouettes\' runs '
-                        '(take.silhouettes[v].foreground_runs)')
-    return decide_rle_order(take_cameras(take), masks, sample_frames(take.num_frames, num_frames),
-                            take.mesh.vertices, take.length_unit.scale, **options)
-

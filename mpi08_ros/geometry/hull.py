@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .projection import PinholeCamera, common_view_centre
+from mpi08_ros.geometry.projection import PinholeCamera, common_view_centre
 
 #: Default fine voxel edge, metres.
 DEFAULT_VOXEL_SIZE_M = 0.02

@@ -37,13 +37,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from ..dataset import frame_range, open_take, take_source_files
-from ..errors import Interrupted, Mpi08Error
-from ..mapping.description import file_entries
-from ..options import TakeOptions
-from .convert import ConvertOptions, convert_take, output_options
-from .outputs import remove_partial
+from mpi08_ros import __version__
+from mpi08_ros.dataset import frame_range, open_take, take_source_files
+from mpi08_ros.errors import Interrupted, Mpi08Error
+from mpi08_ros.messages.description import file_entries
+from mpi08_ros.options import TakeOptions
+from mpi08_ros.outputs import remove_partial
+from mpi08_ros.recording.convert import ConvertOptions, convert_take, output_options
 
 #: Seconds between a worker's progress reports (and so its parent-death checks).
 PROGRESS_INTERVAL = 0.1

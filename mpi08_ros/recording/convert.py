@@ -7,14 +7,19 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from ..dataset import Take
-from ..errors import OptionError
-from ..mapping import names
-from ..mapping.description import as_metadata
-from ..mapping.stamps import DEFAULT_ORIGIN_NS
-from ..mapping.stream import TakeStream
-from ..options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions, TakeOptions
-from .recorder import RecordingSummary, TakeRecorder, calibration_attachments, recorded_topics
+from mpi08_ros.dataset import Take
+from mpi08_ros.errors import OptionError
+from mpi08_ros.messages import names
+from mpi08_ros.messages.description import as_metadata
+from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions, TakeOptions
+from mpi08_ros.recording.recorder import (
+    RecordingSummary,
+    TakeRecorder,
+    calibration_attachments,
+    recorded_topics,
+)
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,7 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
 
     Static (latched) topics are written once, stamped like the first frame, before it;
     every frame's messages share one stamp, ``origin + (p*N + f) / fps`` (the stamp
-    rule, :mod:`mpi08_ros.mapping.stamps`); log time = publish time = that stamp.
+    rule, :mod:`mpi08_ros.messages.stamps`); log time = publish time = that stamp.
 
     Args:
         progress: called with the number of frames done after each frame.

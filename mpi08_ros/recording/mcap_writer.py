@@ -50,9 +50,9 @@ try:  # ISA-L: the same CRC-32 as zlib, SIMD-accelerated
 except ImportError:  # pragma: no cover - isal is in requirements.txt
     from zlib import crc32
 
-from ..errors import OutputError
-from ..options import COMPRESSION
-from .outputs import describe_write_error
+from mpi08_ros.errors import OutputError
+from mpi08_ros.options import COMPRESSION
+from mpi08_ros.outputs import describe_write_error
 
 MAGIC = b'\x89MCAP0\r\n'
 #: Jobs waiting for the writer thread beyond which the caller packs its own chunks.

@@ -13,14 +13,21 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from .. import __version__
-from ..dataset import Take
-from ..errors import OutputError
-from ..mapping.topics import QosSpec, Topic, topic_qos
-from . import schemas
-from .mcap_writer import McapWriter
-from .outputs import check_output, open_partial, partial_path, publish_partial, remove_partial
-from .rosbag2_metadata import TopicRecord, bag_metadata_yaml, qos_profiles_yaml
+from mpi08_ros import __version__
+from mpi08_ros.dataset import Take
+from mpi08_ros.errors import OutputError
+from mpi08_ros.messages.topics import QosSpec, Topic, topic_qos
+from mpi08_ros.outputs import (
+    check_output,
+    open_partial,
+    partial_path,
+    publish_partial,
+    remove_partial,
+)
+from mpi08_ros.recording import schemas
+from mpi08_ros.recording.mcap_writer import McapWriter
+from mpi08_ros.recording.rosbag2_metadata import TopicRecord, bag_metadata_yaml, qos_profiles_yaml
+
 
 @dataclass(frozen=True)
 class RecordedTopic:

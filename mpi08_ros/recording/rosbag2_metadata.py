@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import yaml
 
-from ..mapping.topics import QosSpec
+from mpi08_ros.messages.topics import QosSpec
 
 BAG_METADATA_VERSION = 9
 #: libyaml's emitter where PyYAML was built with it: the same text, 6x faster than the

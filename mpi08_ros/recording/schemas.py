@@ -17,7 +17,7 @@ import re
 import sys
 from pathlib import Path
 
-from ..errors import SchemaError
+from mpi08_ros.errors import SchemaError
 
 _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',

@@ -27,20 +27,26 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from ..dataset import Take, open_take
-from ..errors import Mpi08Error, OptionError
-from ..mapping.description import as_metadata
-from ..mapping.stamps import origin_for
-from ..mapping.stream import TakeStream
-from ..mapping.topics import CLOCK, FRAME
-from ..options import RATE
-from ..recording.recorder import TakeRecorder, calibration_attachments, recorded_topics
-from .config import PARAMETERS, PlaybackConfig, config_from_values, config_values
-from .frames import Frame, FramePool, SerializedPublisher
-from .parameters import declare_options
-from .ros_qos import topic_profile
-from .scheduler import Scheduler
-from .stats import PlaybackStats
+from mpi08_ros.dataset import Take, open_take
+from mpi08_ros.errors import Mpi08Error, OptionError
+from mpi08_ros.messages.description import as_metadata
+from mpi08_ros.messages.stamps import origin_for
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.messages.topics import CLOCK, PER_FRAME
+from mpi08_ros.nodes.playback.config import (
+    PARAMETERS,
+    PlaybackConfig,
+    config_from_values,
+    config_values,
+)
+from mpi08_ros.nodes.playback.frames import DecodedFrame, FramePool
+from mpi08_ros.nodes.playback.scheduler import Scheduler
+from mpi08_ros.nodes.playback.stats import PlaybackStats
+from mpi08_ros.options import RATE
+from mpi08_ros.recording.recorder import TakeRecorder, calibration_attachments, recorded_topics
+from mpi08_ros.ros.parameters import declare_options
+from mpi08_ros.ros.publishers import SerializedPublisher
+from mpi08_ros.ros.qos import topic_profile
 
 NODE_NAME = 'mpi08_playback'
 #: /clock keeps coming at this period while paused (as ros2 bag play --clock does).
@@ -144,7 +150,7 @@ class PlaybackNode(Node):
         self._frame_users = 1 if self._recorder is None else 2
         self._pool = FramePool(self.stream, DECODE_AHEAD + 1 + (
             RECORD_BACKLOG if self._recorder is not None else 1))
-        self._ahead: deque[Frame | Mpi08Error] = deque()
+        self._ahead: deque[DecodedFrame | Mpi08Error] = deque()
         self._order = self.scheduler.play_order()
         self._decode_seconds = 0.0  # a decaying maximum of the time one frame takes
         # Thread CPU seconds and frames, for the line logged at the end.
@@ -167,7 +173,7 @@ class PlaybackNode(Node):
     def _open_take(self) -> Take:
         take_dir = self.config.take_dir
         if not take_dir:
-            from ..demo.cache import demo_take_dir
+            from mpi08_ros.demo.cache import demo_take_dir
 
             take_dir = str(demo_take_dir())
             self.get_logger().info(f'take_dir is empty: playing the built-in demo take in '
@@ -279,7 +285,7 @@ class PlaybackNode(Node):
             item = self._record_queue.get()
             if item is None:
                 return
-            if isinstance(item, Frame):
+            if isinstance(item, DecodedFrame):
                 messages, log_time = item.messages, item.log_time
             else:
                 topic, data, log_time = item
@@ -289,7 +295,7 @@ class PlaybackNode(Node):
                 if self._record_error is None:
                     for topic, data in messages:
                         self._recorder.write(topic, data, log_time, log_time)
-                    self._count_cpu('record', cpu, isinstance(item, Frame))
+                    self._count_cpu('record', cpu, isinstance(item, DecodedFrame))
             except Exception as exc:  # recording was asked for: its failure stops playback
                 self._record_error = exc
                 detail = '' if isinstance(exc, Mpi08Error) else '\n' + traceback.format_exc()
@@ -297,7 +303,7 @@ class PlaybackNode(Node):
                 self._stop.set()
                 self._wake.set()
             finally:
-                if isinstance(item, Frame):
+                if isinstance(item, DecodedFrame):
                     self._pool.release(item)
 
     def _publish(self, topic: int, data: bytes) -> None:
@@ -308,7 +314,7 @@ class PlaybackNode(Node):
         if self._record_queue is not None:
             self._record_queue.put((topic, data, self.get_clock().now().nanoseconds))
 
-    def _publish_frame(self, frame: Frame) -> None:
+    def _publish_frame(self, frame: DecodedFrame) -> None:
         """Every message of a frame in order; then the frame goes to the recorder."""
         cpu = time.thread_time()
         if self._record_queue is not None:
@@ -363,7 +369,7 @@ class PlaybackNode(Node):
         finally:
             while self._ahead:  # decoded, never published
                 entry = self._ahead.popleft()
-                if isinstance(entry, Frame):
+                if isinstance(entry, DecodedFrame):
                     self._pool.discard(entry)
             self.done.set()
 
@@ -411,7 +417,7 @@ class PlaybackNode(Node):
         no deadline, e.g. paused). With none decoded yet, the next one is decoded anyway:
         it is due first, so starting now makes it least late."""
         while len(self._ahead) < DECODE_AHEAD and not self._stop.is_set():
-            if self._ahead and not isinstance(self._ahead[-1], Frame):
+            if self._ahead and not isinstance(self._ahead[-1], DecodedFrame):
                 return  # a frame that cannot be decoded: raised when it is due
             if (self._ahead and due is not None and
                     time.monotonic() + 1.25 * self._decode_seconds + 2e-4 > due):
@@ -437,14 +443,14 @@ class PlaybackNode(Node):
         self._ahead.append(frame)
         return True
 
-    def _next_frame(self) -> Frame | None:
+    def _next_frame(self) -> DecodedFrame | None:
         """The next frame in play order (decoded now if it is not yet); None if stopped."""
         if not self._ahead:
             self._decode_next()
         if not self._ahead:
             return None
         entry = self._ahead.popleft()
-        if not isinstance(entry, Frame):
+        if not isinstance(entry, DecodedFrame):
             raise entry
         return entry
 
@@ -464,7 +470,7 @@ class PlaybackNode(Node):
         """Subscriptions matched by the publishers of the per-frame topics, summed."""
         return sum(publisher.get_subscription_count() for publisher, topic in
                    zip(self._topic_publishers, self.stream.topics)
-                   if publisher is not None and topic.role == FRAME)
+                   if publisher is not None and topic.role == PER_FRAME)
 
     def _wait_for_subscribers(self) -> None:
         wanted = self.config.wait_for_subscribers

@@ -1,5 +1,5 @@
-"""What the two node commands (``playback``, ``visual_hull``) share: rclpy started with our
-own signal handlers, one-line start-up errors, a quiet exit, ``--help`` before ROS."""
+"""What every node command shares: rclpy started without its own signal handlers (our
+stop flag stays in charge), one-line start-up errors, ``--help`` before ROS."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
-from ..errors import Mpi08Error, OptionError
-from . import startup
+from mpi08_ros import signals
+from mpi08_ros.errors import Mpi08Error, OptionError
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -22,16 +22,15 @@ NodeT = TypeVar('NodeT', bound='Node')
 @contextmanager
 def ros_session(argv: Sequence[str], node_name: str) -> Iterator[tuple[threading.Event, Any]]:
     """rclpy initialised from ``argv`` without its own signal handlers: SIGINT and SIGTERM
-    keep setting the command's stop flag (:data:`mpi08_ros.cli.startup.STOP`, installed
+    keep setting the command's stop flag (:data:`mpi08_ros.signals.STOP`, installed
     before the imports), so the node finishes its frame and closes its outputs before
     rclpy shuts down. Yields ``(stop, logger)``; shuts rclpy down at the end."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    startup.install()  # a no-op from the console scripts; main() called from Python
     rclpy.init(args=list(argv), signal_handler_options=SignalHandlerOptions.NO)
     try:
-        yield startup.STOP, rclpy.logging.get_logger(node_name)
+        yield signals.STOP, rclpy.logging.get_logger(node_name)
     finally:
         rclpy.try_shutdown()
 
@@ -61,6 +60,7 @@ def node_main(parser: argparse.ArgumentParser, run: Callable[[list[str]], int],
     non-ROS arguments, then ``run`` with the whole command line (ROS arguments too)."""
     from rclpy.utilities import remove_ros_args
 
+    signals.install()  # a no-op after mpi08_ros.cli.main; not when called from Python
     args = list(sys.argv if argv is None else argv)
     parser.parse_args(remove_ros_args(args)[1:])
     sys.exit(run(args))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..options import StreamOptions
+from mpi08_ros.options import StreamOptions
 
 MESH_TOPIC = 'mpi08/mesh'
 SKELETON_TOPIC = 'mpi08/skeleton'

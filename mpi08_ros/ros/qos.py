@@ -1,10 +1,10 @@
-"""The one translation of a topic's :class:`~mpi08_ros.mapping.topics.QosSpec` to rclpy."""
+"""The one translation of a topic's :class:`~mpi08_ros.messages.topics.QosSpec` to rclpy."""
 
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..mapping.topics import QosSpec, Topic, qos_for, topic_qos
+from mpi08_ros.messages.topics import QosSpec, Topic, qos_for, topic_qos
 
 
 def to_rclpy(spec: QosSpec) -> QoSProfile:

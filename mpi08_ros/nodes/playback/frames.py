@@ -1,11 +1,12 @@
-"""Decoded frames in recycled buffers, and a publisher that sends them without a copy.
+"""Decoded frames in recycled buffers, published without a copy.
 
 A frame of 8 MPI08 views holds 8 MB of masks. Decoding each mask into a fresh
 1 MB buffer and copying it into ``bytes`` for rclpy (as
 :meth:`TakeStream.frame_messages` does) costs an allocation, a copy and ~250 page
 faults per image: more CPU than decoding it. Here each image is decoded straight
-into a buffer of a :class:`Frame` that is reused once the frame has been published
-(and recorded), and :class:`SerializedPublisher` hands that buffer to rclpy as it is.
+into a buffer of a :class:`DecodedFrame` that is reused once the frame has been published
+(and recorded), and :class:`~mpi08_ros.ros.publishers.SerializedPublisher` hands that
+buffer to rclpy as it is.
 The pool has a fixed number of frames, so the memory of frames in flight (decoded
 ahead, being published, waiting for the recorder) is bounded in bytes.
 """
@@ -13,18 +14,15 @@ ahead, being published, waiting for the recorder) is bounded in bytes.
 from __future__ import annotations
 
 import threading
-from typing import Any
 
-from rclpy.publisher import Publisher
-
-from ..mapping.stream import TakeStream
-from .scheduler import PlayItem
+from mpi08_ros.messages.take_stream import TakeStream
+from mpi08_ros.nodes.playback.scheduler import PlayItem
 
 #: (topic index, serialised message): bytes, or a frame's recycled bytearray.
 Message = tuple[int, 'bytes | bytearray']
 
 
-class Frame:
+class DecodedFrame:
     """One decoded frame: its messages in publish order and the buffers behind them.
 
     Attributes:
@@ -57,7 +55,7 @@ class FramePool:
             raise ValueError('capacity must be >= 1')
         self.stream = stream
         self.capacity = capacity
-        self._free: list[Frame] = []
+        self._free: list[DecodedFrame] = []
         self._created = 0
         self._available = threading.Condition()
 
@@ -68,7 +66,7 @@ class FramePool:
             return self._created - len(self._free)
 
     def decode(self, item: PlayItem, users: int = 1,
-               stop: threading.Event | None = None) -> Frame | None:
+               stop: threading.Event | None = None) -> DecodedFrame | None:
         """Frame ``item`` decoded into a free frame, held by ``users`` (each calls
         :meth:`release`); waits while all ``capacity`` frames are in use. None if
         ``stop`` was set while waiting.
@@ -87,7 +85,7 @@ class FramePool:
         frame._users = users
         return frame
 
-    def release(self, frame: Frame) -> None:
+    def release(self, frame: DecodedFrame) -> None:
         """One user is done with ``frame`` (published it, or recorded it)."""
         with self._available:
             frame._users -= 1
@@ -96,13 +94,13 @@ class FramePool:
                 self._free.append(frame)  # LIFO: the most recently used buffers are warm
                 self._available.notify()
 
-    def discard(self, frame: Frame) -> None:
+    def discard(self, frame: DecodedFrame) -> None:
         """Give back a frame that none of its users will see (never published)."""
         with self._available:
             frame._users = 1
         self.release(frame)
 
-    def _acquire(self, stop: threading.Event | None) -> Frame | None:
+    def _acquire(self, stop: threading.Event | None) -> DecodedFrame | None:
         with self._available:
             while not self._free and self._created >= self.capacity:
                 if stop is not None and stop.is_set():
@@ -111,9 +109,9 @@ class FramePool:
             if self._free:
                 return self._free.pop()
             self._created += 1
-        return Frame()
+        return DecodedFrame()
 
-    def _fill(self, frame: Frame, item: PlayItem) -> None:
+    def _fill(self, frame: DecodedFrame, item: PlayItem) -> None:
         frame.item = item
         messages: list[Message] = []
         buffers = frame._buffers
@@ -132,30 +130,3 @@ class FramePool:
         stream.write_frame(item.index, item.loop_pass,
                            lambda topic, data: messages.append((topic, data)), reserve)
         frame.messages = messages
-
-
-class SerializedPublisher(Publisher):
-    """rclpy's Publisher (made by ``Node.create_publisher(..., publisher_class=...)``)
-    that also publishes an already serialised message held in a bytearray.
-
-    ``Publisher.publish`` takes ``bytes`` only, which would cost a 1 MB copy (and its
-    page faults) per image; rclpy's binding takes bytes-like data as it is.
-    """
-
-    def __init__(self, publisher_impl: Any, *args: Any, **kwargs: Any) -> None:
-        super().__init__(publisher_impl, *args, **kwargs)
-        self._impl = publisher_impl
-        self._takes_bytearray = True
-
-    def publish_serialized(self, data: bytes | bytearray) -> None:
-        """Publish CDR bytes (with their 4-byte encapsulation header)."""
-        with self.handle:
-            if self._takes_bytearray or isinstance(data, bytes):
-                try:
-                    self._impl.publish_raw(data)
-                    return
-                except TypeError:  # a binding that takes bytes only: copy from now on
-                    if isinstance(data, bytes):
-                        raise
-                    self._takes_bytearray = False
-            self._impl.publish_raw(bytes(data))

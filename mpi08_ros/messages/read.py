@@ -23,7 +23,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
-from ..errors import Mpi08Error
+from mpi08_ros.errors import Mpi08Error
 
 #: The cloud's point layout: x, y, z float32, little-endian, 12 bytes a point.
 POINT_DTYPE = np.dtype([('x', '<f4'), ('y', '<f4'), ('z', '<f4')])

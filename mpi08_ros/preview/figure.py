@@ -5,7 +5,7 @@ The picture (:data:`FIGURE_SIZE`, always the same size):
 - every view's silhouette at the frame (light = person), with the outline of the
   frame's voxel visual hull reprojected into that view over it and the view's
   reprojection IoU in its title (:mod:`mpi08_ros.geometry`: the same carve and
-  the same IoU as ``python -m mpi08_ros.geometry``);
+  the same IoU as ``mpi08 info``'s geometry check);
 - the camera rig from above and from the side, in metres in the world handed to
   ROS (``up_axis``): camera centres, optical axes and frustum edges, the rest-pose
   mesh's footprint, the frame's hull, the world axes;
@@ -30,21 +30,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .dataset import Take
-from .geometry import (
+from mpi08_ros.dataset import Take
+from mpi08_ros.dataset.take_geometry import FrameHull, frame_hull, take_cameras
+from mpi08_ros.geometry import (
     DEFAULT_VOXEL_SIZE_M,
     IOU_WARN,
-    GridTooLarge,
-    Hull,
     PinholeCamera,
-    carve,
     common_view_centre,
-    default_grid,
-    reproject,
-    silhouette_overlap,
-    take_cameras,
 )
-from .options import FRAME
+from mpi08_ros.options import FRAME
+from mpi08_ros.outputs import atomic_output
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -62,8 +57,6 @@ AXIS_COLORS = {'x': '#d62728', 'y': '#2ca02c', 'z': '#1f77b4', 'w': '#222222'}
 CAMERA_COLOR = '#7b3fb5'
 WARN_COLOR = '#b00020'
 MESH_COLOR = '#9aa5b1'
-#: The outline is reprojected at about one sample per pixel of the drawn panel.
-OUTLINE_SAMPLES = 400
 #: World axes drawn in the rig plots, metres.
 WORLD_AXIS_M = 0.5
 #: The steps reported to ``progress``: :func:`render_preview` reports all but the
@@ -93,126 +86,6 @@ def check_frame(frame: int, num_frames: int) -> int:
         raise FRAME.error(f'{frame} is past the last frame {num_frames - 1} (the take has '
                           f'{num_frames} frames, 0..{num_frames - 1})')
     return frame
-
-
-@dataclass(frozen=True)
-class FrameHull:
-    """One frame's visual hull and how it agrees with each view.
-
-    Attributes:
-        frame: the frame.
-        views: the views, in take order.
-        hull: the carved hull (file length unit), or None (see ``problem``).
-        iou: view -> reprojection IoU at the geometry's sampling step (None: no
-            hull, or neither hull nor silhouette in that view).
-        outlines: view -> (rows, cols) bool, the hull reprojected at every ``step``-th
-            pixel (sample (j, k) is pixel row ``offset + step * j``, column
-            ``offset + step * k``, ``offset = (step - 1) // 2``), with the slits
-            narrower than a voxel closed (see :func:`_close_slivers`).
-        step: sampling step of ``outlines``, pixels.
-        voxel_size_m: fine voxel edge, metres.
-        problem: why there is no hull, in words (None if there is one).
-        seconds: time the carve and the reprojections took.
-    """
-
-    frame: int
-    views: tuple[int, ...]
-    hull: Hull | None
-    iou: dict[int, float | None]
-    outlines: dict[int, np.ndarray]
-    step: int
-    voxel_size_m: float
-    problem: str | None
-    seconds: float
-
-    @property
-    def mean_iou(self) -> float | None:
-        """Mean of the views' IoUs (None if there is none)."""
-        values = [v for v in self.iou.values() if v is not None]
-        return float(np.mean(values)) if values else None
-
-
-def frame_hull(take: Take, frame: int, masks: dict[int, np.ndarray], *,
-               voxel_size_m: float = DEFAULT_VOXEL_SIZE_M) -> FrameHull:
-    """Carve one frame's hull and reproject it into every view.
-
-    Args:
-        take: the take (its cameras, mesh and length unit size the grid).
-        frame: the frame ``masks`` are of.
-        masks: view -> (H, W) uint8 silhouette of that frame.
-        voxel_size_m: fine voxel edge, metres.
-
-    Returns:
-        the hull and its figures; a grid the geometry refuses (e.g. a wrong length
-        unit) or a carve over its caps gives no hull and says why, so a broken take
-        still gets its picture.
-    """
-    began = time.perf_counter()
-    views = tuple(take.views)
-    cams = take_cameras(take)
-    width, height = take.image_size()
-    step = max(1, min(width, height) // OUTLINE_SAMPLES)
-    hull: Hull | None = None
-    problem = None
-    try:
-        grid = default_grid([cams[v] for v in views], take.mesh.vertices,
-                            take.length_unit.scale, voxel_size_m)
-    except ValueError as error:  # GridTooLarge or a degenerate box: the geometry refuses
-        problem = f'no hull: {error}'
-    else:
-        try:
-            hull = carve([masks[v] for v in views], [cams[v] for v in views], grid)
-        except GridTooLarge as error:  # masks that are mostly person
-            problem = f'no hull: {error}'
-    if hull is not None and hull.count == 0:
-        problem = 'the hull is empty: the silhouettes and calibration share no volume'
-    iou: dict[int, float | None] = {v: None for v in views}
-    outlines: dict[int, np.ndarray] = {}
-    if hull is not None and hull.count:
-        values = silhouette_overlap(hull, [masks[v] for v in views], [cams[v] for v in views]).iou
-        iou = {v: None if math.isnan(x) else float(x) for v, x in zip(views, values)}
-        centre = hull.centres.mean(axis=0)
-        outlines = {v: _close_slivers(reproject(hull, cams[v], step),
-                                      _voxel_samples(cams[v], centre, hull.grid.voxel_size,
-                                                     step)) for v in views}
-    return FrameHull(frame=frame, views=views, hull=hull if hull is not None and hull.count
-                     else None, iou=iou, outlines=outlines, step=step,
-                     voxel_size_m=voxel_size_m, problem=problem,
-                     seconds=time.perf_counter() - began)
-
-
-def _voxel_samples(cam: PinholeCamera, point: np.ndarray, voxel_size: float,
-                   step: int) -> float:
-    """Edge of a voxel at ``point`` (file unit) seen by ``cam``, in samples of ``step``."""
-    depth = float(cam.M[2, :3] @ point + cam.M[2, 3])
-    return cam.K[0, 0] * voxel_size / max(depth, 1e-9) / step
-
-
-def _close_slivers(outline: np.ndarray, voxel: float) -> np.ndarray:
-    """``outline`` with the enclosed gaps narrower than a voxel filled.
-
-    :func:`~mpi08_ros.geometry.reproject` draws each surface voxel as a face-on
-    square, which leaves thin slits between the squares of obliquely seen
-    surfaces; they are not holes of the hull but would be drawn as outlines all
-    over the body. The parts of enclosed holes that hold no ``voxel``-wide
-    square are filled; real holes (the gap between an arm and the body) and the
-    outer boundary are kept exactly.
-    """
-    from scipy import ndimage
-
-    rows, cols = np.nonzero(outline)
-    if rows.size == 0:
-        return outline
-    top, bottom, left, right = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
-    box = outline[top:bottom, left:right]
-    holes = ndimage.binary_fill_holes(box) & ~box
-    if not holes.any():
-        return outline
-    side = max(2, int(round(voxel)))
-    real = ndimage.binary_opening(holes, structure=np.ones((side, side), dtype=bool))
-    out = outline.copy()
-    out[top:bottom, left:right] |= holes & ~real
-    return out
 
 
 @dataclass(frozen=True)
@@ -693,8 +566,6 @@ def write_preview(take: Take, out: Path | str, frame: int | None = None, *,
         OptionError: a bad ``frame``.
         OutputError: a refused or failed output, naming the path.
     """
-    from .recording.outputs import atomic_output
-
     out = Path(out)
     frame = middle_frame(take.num_frames) if frame is None else check_frame(frame,
                                                                             take.num_frames)
@@ -705,8 +576,3 @@ def write_preview(take: Take, out: Path | str, frame: int | None = None, *,
     if progress is not None:
         progress('write')
     return preview
-
-
-__all__ = ('DPI', 'FIGURE_SIZE', 'FrameHull', 'PanelBox', 'Preview', 'STEPS',
-                          'check_frame', 'frame_hull', 'middle_frame', 'render_preview',
-                          'save_png', 'write_preview')

@@ -1,19 +1,21 @@
-"""What every command does first, before any heavy import: stop on a flag, not an exception,
-and treat a closed stdout as the end of the reader, not as an error.
+"""The process-wide stop flag and closed-pipe guards every command installs first, before any
+heavy import: stop on a flag, not an exception, and treat a closed stdout as the end of the
+reader, not as an error.
 
 * **Signals.** SIGINT and SIGTERM only set :data:`STOP` (and remember which came first).
   No ``KeyboardInterrupt`` is ever raised into arbitrary code -- inside numpy, a lock, the
   MCAP writer's thread hand-over -- so the work stops where it checks the flag, at a frame
   boundary (:func:`checkpoint`), and removes what it had begun to write. Installed by the
   console scripts' first import (:mod:`mpi08_ros.cli.main`), so a signal during the start-up
-  imports is handled too.
+  imports is handled too; the nodes take :data:`STOP` as their stop event.
 * **Closed pipes.** ``mpi08 info DB --json | head`` closes our stdout early. Writes to a
   closed stdout or stderr are then dropped (the descriptor is pointed at /dev/null, so the
   interpreter's last flush is quiet too) and the command finishes as usual, as
   ``ros2 topic echo | head`` does: no ``BrokenPipeError`` traceback, the exit status of the
   work.
 
-Standard library only: this module runs before numpy, rclpy or the dataset layer load.
+Standard library only (a foundation module, like :mod:`mpi08_ros.errors`): it runs before
+numpy, rclpy or the dataset layer load.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import sys
 import threading
 from typing import Any
 
-from ..errors import Interrupted
+from mpi08_ros.errors import Interrupted
 
 #: Set by SIGINT or SIGTERM: every command's frame loop checks it.
 STOP = threading.Event()

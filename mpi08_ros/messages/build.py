@@ -17,8 +17,8 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ..dataset import Camera, Mesh, WorldConvention
-from ..dataset.world import matrix_to_quaternion_wxyz
+from mpi08_ros.dataset import Camera, Mesh, WorldConvention
+from mpi08_ros.dataset.world import matrix_to_quaternion_wxyz
 
 MESH_COLOR = (0.85, 0.65, 0.5, 1.0)
 CAMERA_COLOR = (0.2, 0.8, 0.3, 1.0)

@@ -15,8 +15,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..errors import OptionError
-from ..options import Option
+from mpi08_ros.errors import OptionError
+from mpi08_ros.options import Option, describe_value
 
 #: Option kind -> (descriptor type, the rclpy type an empty array is declared with).
 _PARAMETER_TYPES = {
@@ -79,3 +79,17 @@ def _parameter_error(node: Node, option: Option, exc: ParameterException) -> Opt
             return error
     text = str(exc)
     return option.error(text.split('Reason: ')[-1] if 'Reason: ' in text else text)
+
+
+def _default_text(option: Option) -> str:
+    return f"'{option.default}'" if option.kind == 'string' else describe_value(option.default)
+
+
+def parameter_table(options: Sequence[Option]) -> str:
+    """The parameter table of a node's ``--help``: one line per parameter."""
+    lines = []
+    for option in options:
+        allowed = f' [{" | ".join(option.choices)}]' if option.choices else ''
+        lines.append(f'  {option.name:<30} {option.kind:<12} default {_default_text(option):<14} '
+                     f'{option.help}{allowed}')
+    return '\n'.join(lines) + '\n'

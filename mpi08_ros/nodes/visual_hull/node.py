@@ -7,7 +7,7 @@ camera's latched pose (Transient Local: the extrinsics, since ``/tf_static``
 needs tf2_msgs) and the latched ``mpi08/mesh`` (the size of the carving box),
 plans one voxel grid, and only then subscribes to the per-frame topics. It pairs
 every view's camera_info and silhouette by identical stamp
-(:class:`~mpi08_ros.tracking.sync.ExactTimeSync`), carves the frame's visual hull
+(:class:`~mpi08_ros.ros.sync.ExactTimeSync`), carves the frame's visual hull
 with :func:`mpi08_ros.geometry.carve` on a worker thread, and publishes the kept
 voxel centres as ``mpi08/visual_hull`` (``sensor_msgs/PointCloud2``, x y z float32,
 metres, the poses' world frame, the frame's stamp). Callbacks never block: when
@@ -41,8 +41,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from visualization_msgs.msg import Marker
 
-from ..errors import Mpi08Error, OptionError
-from ..geometry import (
+from mpi08_ros.errors import Mpi08Error, OptionError
+from mpi08_ros.geometry import (
     Bounds,
     GridTooLarge,
     PinholeCamera,
@@ -53,10 +53,10 @@ from ..geometry import (
     hull_bounds,
     plan_grid,
 )
-from ..mapping import names
-from ..mapping.stamps import time_msg
-from ..mapping.topics import FRAME, LATCHED
-from ..options import (
+from mpi08_ros.messages import names, read
+from mpi08_ros.messages.stamps import time_msg
+from mpi08_ros.messages.topics import LATCHED, PER_FRAME
+from mpi08_ros.options import (
     BOX_SIZE,
     HULL_QOS_DEPTH,
     HULL_VIEWS,
@@ -66,10 +66,9 @@ from ..options import (
     WAIT_FOR_SUBSCRIBERS_TIMEOUT,
     check_fields,
 )
-from ..playback.parameters import declare_options
-from ..playback.ros_qos import qos_profile
-from . import messages
-from .sync import ExactTimeSync, Newest, Synced
+from mpi08_ros.ros.parameters import declare_options
+from mpi08_ros.ros.qos import qos_profile
+from mpi08_ros.ros.sync import ExactTimeSync, Newest, Synced
 
 NODE_NAME = 'mpi08_visual_hull'
 CLOUD_TOPIC = 'mpi08/visual_hull'
@@ -206,7 +205,7 @@ class VisualHullNode(Node):
         self._closed = False
         self.stats = HullStats()
         self.publisher = self.create_publisher(PointCloud2, CLOUD_TOPIC,
-                                               qos_profile(FRAME, self.config.qos_depth))
+                                               qos_profile(PER_FRAME, self.config.qos_depth))
         self.views: tuple[int, ...] = ()
         self.world_frame = ''
         self.grid: VoxelGrid | None = None
@@ -328,14 +327,14 @@ class VisualHullNode(Node):
         """The world frame, each camera's world -> camera transform, and the grid."""
         frames = {self._poses[view].header.frame_id for view in self.views}
         if len(frames) != 1:
-            raise messages.MessageError(f'the camera poses are in different frames: '
+            raise read.MessageError(f'the camera poses are in different frames: '
                                         f'{sorted(frames)}')
         self.world_frame = frames.pop()
         for view in self.views:
             try:
-                self._world_to_camera[view] = messages.world_to_camera(self._poses[view].pose)
-            except messages.MessageError as exc:
-                raise messages.MessageError(
+                self._world_to_camera[view] = read.world_to_camera(self._poses[view].pose)
+            except read.MessageError as exc:
+                raise read.MessageError(
                     f'{self.resolve_topic_name(names.pose_topic(view))}: {exc}') from None
         # Where the optical axes meet depends on the extrinsics alone: K is a placeholder.
         cameras = [camera(np.eye(3), self._world_to_camera[view], (1, 1)) for view in self.views]
@@ -358,11 +357,11 @@ class VisualHullNode(Node):
         assert self._mesh is not None
         mesh = self.resolve_topic_name(names.MESH_TOPIC)
         if self._mesh.header.frame_id != self.world_frame:
-            raise messages.MessageError(f'{mesh} is in {self._mesh.header.frame_id!r}, the '
+            raise read.MessageError(f'{mesh} is in {self._mesh.header.frame_id!r}, the '
                                         f'camera poses in {self.world_frame!r}')
-        points = messages.marker_points(self._mesh)
+        points = read.marker_points(self._mesh)
         if len(points) == 0:
-            raise messages.MessageError(f'{mesh} has no points: set {BOX_SIZE.name}')
+            raise read.MessageError(f'{mesh} has no points: set {BOX_SIZE.name}')
         # The geometry package's rule: half the box's edge is the mesh's largest side.
         return hull_bounds(cameras, points)
 
@@ -388,7 +387,7 @@ class VisualHullNode(Node):
         # As deep as the subscriptions' history: on a loaded machine the small camera_info
         # messages run many frames ahead of the 1 MB images of their frame.
         self._sync = ExactTimeSync(keys, max_pending=self.config.qos_depth)
-        qos = qos_profile(FRAME, self.config.qos_depth)
+        qos = qos_profile(PER_FRAME, self.config.qos_depth)
         for view, kind in keys:
             msg_class, topic = ((CameraInfo, names.camera_info_topic(view)) if kind ==
                                 'camera_info' else (Image, names.silhouette_topic(view)))
@@ -399,7 +398,7 @@ class VisualHullNode(Node):
 
     def _on_message(self, key: tuple[int, str], msg: CameraInfo | Image) -> None:
         assert self._sync is not None
-        synced = self._sync.add(key, messages.stamp_ns(msg.header.stamp), msg)
+        synced = self._sync.add(key, read.stamp_ns(msg.header.stamp), msg)
         if synced is not None:
             self._mailbox.put(synced)
 
@@ -413,7 +412,7 @@ class VisualHullNode(Node):
                     return
                 try:
                     self._carve(synced)
-                except (messages.MessageError, GridTooLarge) as exc:
+                except (read.MessageError, GridTooLarge) as exc:
                     self.stats.rejected += 1
                     if self.stats.rejected <= REJECTIONS_LOGGED:
                         self.get_logger().warning(
@@ -434,20 +433,20 @@ class VisualHullNode(Node):
             info = synced.messages[(view, 'camera_info')]
             image = synced.messages[(view, 'silhouette')]
             try:
-                K, size = messages.intrinsics(info)
-                mask = messages.mask(image)
+                K, size = read.intrinsics(info)
+                mask = read.mask(image)
                 if mask.shape != (size[1], size[0]):
-                    raise messages.MessageError(
+                    raise read.MessageError(
                         f'the silhouette is {mask.shape[1]}x{mask.shape[0]} pixels, its '
                         f'camera_info says {size[0]}x{size[1]}')
-            except messages.MessageError as exc:
-                raise messages.MessageError(f'{names.camera_name(view)}: {exc}') from None
+            except read.MessageError as exc:
+                raise read.MessageError(f'{names.camera_name(view)}: {exc}') from None
             masks.append(mask)
             cameras.append(camera(K, self._world_to_camera[view], size))
         carve_began, cpu_began = time.perf_counter(), time.thread_time()
         hull = carve(masks, cameras, self.grid)
         carved, cpu = time.perf_counter(), time.thread_time() - cpu_began
-        self.publisher.publish(messages.point_cloud(hull.centres, time_msg(synced.stamp_ns),
+        self.publisher.publish(read.point_cloud(hull.centres, time_msg(synced.stamp_ns),
                                                     self.world_frame))
         self.stats.record(carved - carve_began, cpu, time.perf_counter() - began, hull.count)
 

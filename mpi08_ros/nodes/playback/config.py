@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ..options import (
+from mpi08_ros.options import (
     END_FRAME,
     LOOP,
     PLAYBACK_OPTIONS,

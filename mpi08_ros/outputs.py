@@ -1,7 +1,7 @@
 """Output files: checked before anything is written, written atomically.
 
-Every command that writes a file (``convert``, the node's ``record``, ``preview``)
-goes through here, so that
+Every command that writes a file (``convert``, the node's ``record``, ``preview``,
+``make_demo_take``) goes through here, so that
 
 * an output that is, or links to, a file of the take is refused before anything
   is written (no command ever overwrites the database);
@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..errors import OutputError
+from mpi08_ros.errors import OutputError
 
 PARTIAL_SUFFIX = '.partial'
 
@@ -127,3 +127,24 @@ def atomic_output(out_path: Path | str, protect: Iterable[Path] = ()) -> Iterato
     except BaseException:
         remove_partial(out_path)
         raise
+
+
+def output_directory(path: Path) -> Path:
+    """An output directory (``convert --all -o``): an existing directory, or a new one
+    made in an existing directory.
+
+    Raises:
+        OutputError: ``path`` is a file, its parent is missing, or it cannot be made.
+    """
+    if path.is_dir():
+        return path
+    if path.exists():
+        raise OutputError(path, f'cannot write to {path}: with --all, -o names a directory')
+    if not path.parent.is_dir():
+        raise OutputError(path, f'cannot create {path}: the directory {path.parent} does not '
+                          f'exist')
+    try:
+        path.mkdir()
+    except OSError as exc:
+        raise OutputError(path, f'cannot create {path}: {describe_write_error(exc)}') from None
+    return path

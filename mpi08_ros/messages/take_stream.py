@@ -23,16 +23,15 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu
+from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from std_msgs.msg import String
-
-from ..dataset import Take, frame_range
-from ..options import StreamOptions
-from . import cdr, messages, names
-from .description import describe_take
-from .stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
-from .topics import CLOCK, FRAME, LATCHED, Topic
+from mpi08_ros.dataset import Take, frame_range
+from mpi08_ros.messages import build, cdr, names
+from mpi08_ros.messages.description import describe_take
+from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
+from mpi08_ros.messages.topics import CLOCK, LATCHED, PER_FRAME, Topic
+from mpi08_ros.options import StreamOptions
 
 try:  # tf2_msgs exists on a real ROS install, not from PyPI
     from tf2_msgs.msg import TFMessage
@@ -108,17 +107,17 @@ class TakeStream:
         self._index: dict[str, int] = {}
         self._scratch: dict[int, bytearray] = {}
         # (N, S, 4) x, y, z, w in the ROS world, for the whole take at once.
-        self._quaternions = np.ascontiguousarray(messages.xyzw(take.world.quaternions_wxyz(
+        self._quaternions = np.ascontiguousarray(build.xyzw(take.world.quaternions_wxyz(
             take.sensors.quaternions[:take.num_frames])))
 
         placeholder = Time(sec=1, nanosec=0)
         self._clock = self._add(names.CLOCK_TOPIC, Clock, CLOCK) if publish_clock else None
         self._imus = [
-            _ImuTopic(self._add(names.imu_topic(sensor), Imu, FRAME), cdr.MessageTemplate(
-                messages.imu_message((1.0, 0.0, 0.0, 0.0), placeholder,
+            _ImuTopic(self._add(names.imu_topic(sensor), Imu, PER_FRAME), cdr.MessageTemplate(
+                build.imu_message((1.0, 0.0, 0.0, 0.0), placeholder,
                                      self.frames.imu(sensor)), ['orientation']))
             for sensor in take.sensors.names]
-        self._tf = self._add_tf(names.TF_TOPIC, FRAME) if self.options.imu_tf else None
+        self._tf = self._add_tf(names.TF_TOPIC, PER_FRAME) if self.options.imu_tf else None
         self._imu_tf = self._imu_transforms(placeholder) if self.options.imu_tf else None
         self._views = [self._view_topics(view, placeholder) for view in take.views]
         self._poses = [self._add(names.pose_topic(view), PoseStamped, LATCHED)
@@ -132,19 +131,19 @@ class TakeStream:
     def _view_topics(self, view: int, placeholder: Time) -> _ViewTopics:
         width, height = self.take.image_size(view)
         frame_id = self.frames.camera(view)
-        info = cdr.MessageTemplate(messages.camera_info_message(
+        info = cdr.MessageTemplate(build.camera_info_message(
             self.take.cameras[view], width, height, placeholder, frame_id))
-        empty = messages.silhouette_message(np.zeros((0, 0), np.uint8), placeholder, frame_id)
+        empty = build.silhouette_message(np.zeros((0, 0), np.uint8), placeholder, frame_id)
         empty.height, empty.width, empty.step = height, width, width
         return _ViewTopics(
-            view=view, info_topic=self._add(names.camera_info_topic(view), CameraInfo, FRAME),
-            info=info, image_topic=self._add(names.silhouette_topic(view), Image, FRAME),
+            view=view, info_topic=self._add(names.camera_info_topic(view), CameraInfo, PER_FRAME),
+            info=info, image_topic=self._add(names.silhouette_topic(view), Image, PER_FRAME),
             image=cdr.BlobTemplate(empty, 'data', height * width), height=height, width=width)
 
     def _imu_transforms(self, placeholder: Time) -> cdr.SequenceTemplate:
         """world -> each IMU frame, at its joint's rest-pose position (metres)."""
         positions = self.take.world.points(self.take.sensor_positions())
-        transforms = [messages.transform_message(position, (1.0, 0.0, 0.0, 0.0), placeholder,
+        transforms = [build.transform_message(position, (1.0, 0.0, 0.0, 0.0), placeholder,
                                                  self.frames.world, self.frames.imu(sensor))
                       for position, sensor in zip(positions, self.take.sensors.names)]
         return cdr.SequenceTemplate(transforms, 'transform')
@@ -194,18 +193,18 @@ class TakeStream:
         stamp, world_frame = time_msg(stamp_ns), self.frames.world
         out = []
         for topic, view in zip(self._poses, take.views):
-            out.append((topic, cdr.serialize(messages.camera_pose_message(
+            out.append((topic, cdr.serialize(build.camera_pose_message(
                 take.cameras[view], take.world, stamp, world_frame))))
-        out.append((self._mesh, cdr.serialize(messages.mesh_marker(
+        out.append((self._mesh, cdr.serialize(build.mesh_marker(
             take.mesh, take.world, stamp, world_frame))))
-        out.append((self._skeleton, cdr.serialize(messages.skeleton_markers(
+        out.append((self._skeleton, cdr.serialize(build.skeleton_markers(
             take.mesh, take.world, stamp, world_frame))))
         sizes = {view: take.image_size(view) for view in take.views}
-        out.append((self._cameras, cdr.serialize(messages.camera_markers(
+        out.append((self._cameras, cdr.serialize(build.camera_markers(
             take.cameras, sizes, take.world, stamp, world_frame))))
-        out.append((self._take_info, cdr.serialize(messages.take_info_message(
+        out.append((self._take_info, cdr.serialize(build.take_info_message(
             json.dumps(self.description())))))
-        transforms = [messages.camera_transform_message(
+        transforms = [build.camera_transform_message(
             take.cameras[view], take.world, stamp, world_frame, self.frames.camera(view))
             for view in take.views]
         out.append((self._tf_static, cdr.SequenceTemplate(transforms).to_bytes()))

@@ -1,0 +1,3 @@
+"""The package's ROS nodes, one subpackage each: ``playback`` (a take as live topics) and
+``visual_hull`` (a downstream consumer, written as a tracker would be). Nodes import the
+shared ROS glue (:mod:`mpi08_ros.ros`) and the layers below it, never each other."""

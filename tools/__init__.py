@@ -1,0 +1,1 @@
+"""Repository tools (not installed): the layer table and the docs generator."""
