@@ -108,8 +108,10 @@ def remove_partial(out_path: Path) -> None:
 
 @contextmanager
 def atomic_output(out_path: Path | str, protect: Iterable[Path] = ()) -> Iterator[Path]:
-    """Write one file atomically: yields the ``OUT.partial`` path to write to, renames
-    it to ``OUT`` when the block succeeds and removes it otherwise.
+    """Write one file atomically.
+
+    It yields the ``OUT.partial`` path to write to, renames it to ``OUT`` when the block
+    succeeds and removes it otherwise.
 
     Raises:
         OutputError: a refused path (see :func:`check_output`) or a failed write.
@@ -130,8 +132,9 @@ def atomic_output(out_path: Path | str, protect: Iterable[Path] = ()) -> Iterato
 
 
 def output_directory(path: Path) -> Path:
-    """An output directory (``convert --all -o``): an existing directory, or a new one
-    made in an existing directory.
+    """An output directory (``convert --all -o``).
+
+    It is an existing directory, or a new one made in an existing directory.
 
     Raises:
         OutputError: ``path`` is a file, its parent is missing, or it cannot be made.

@@ -113,9 +113,12 @@ COMMENT_MARKS = ('#', '%')
 
 
 def line_tokens(line: str) -> list[str]:
-    """The tokens of one line: split on any run of whitespace (spaces, tabs, a
-    trailing ``\\r``); none for a blank line or a comment, a line starting with
-    ``#`` or ``%`` (MATLAB), which hand-edited copies sometimes carry."""
+    r"""The tokens of one line, split on any run of whitespace.
+
+    Whitespace is spaces, tabs and a trailing ``\r``. A blank line has no tokens, nor has a
+    comment: a line starting with ``#`` or ``%`` (MATLAB), which hand-edited copies
+    sometimes carry.
+    """
     tokens = line.split()
     if tokens and tokens[0].startswith(COMMENT_MARKS):
         return []
@@ -123,9 +126,9 @@ def line_tokens(line: str) -> list[str]:
 
 
 def token_lines(text: str) -> list[tuple[int, list[str]]]:
-    """The non-blank, non-comment lines of ``text`` as ``(1-based line number, tokens)``.
+    r"""The non-blank, non-comment lines of ``text`` as ``(1-based line number, tokens)``.
 
-    Lines end at ``\\n``; see :func:`line_tokens` for the rest.
+    Lines end at ``\n``; see :func:`line_tokens` for the rest.
     """
     out = []
     for number, line in enumerate(text.split('\n'), 1):
@@ -203,8 +206,10 @@ def is_word(token: str) -> bool:
 
 
 def key_spelling(words: Iterable[str]) -> str:
-    """Words as one lookup spelling: lowercase letters and digits only, so ``sampling Rate``,
-    ``samplingRate`` and ``sampling_rate`` are all ``samplingrate``."""
+    """Words as one lookup spelling: lowercase letters and digits only.
+
+    ``sampling Rate``, ``samplingRate`` and ``sampling_rate`` are all ``samplingrate``.
+    """
     return _spelling(''.join(words))
 
 
@@ -276,8 +281,10 @@ def header_pairs(tokens: Iterable[str], keys: Mapping[str, str]) -> Iterator[Hea
 
 def _key_at_end(spellings: list[str], keys: Mapping[str, str], endings: set[str],
                 longest: int) -> tuple[str | None, int, str]:
-    """The known key the last words spell (longest spelling first), its first word and
-    its spelling; (None, 0, '') if they spell none."""
+    """The known key the last words spell, the index of its first word, and its spelling.
+
+    The longest spelling that is a key is taken; (None, 0, '') if the words spell none.
+    """
     found: tuple[str | None, int, str] = (None, 0, '')
     if spellings[-1] and spellings[-1] not in endings:
         return found  # no key ends with this word: the quick answer on junk lines

@@ -243,8 +243,12 @@ def select_take(
         inventory: from :func:`scan`.
         take: ``<actor>_<seq>_<take>`` selector; needed when several takes exist.
         orientations: the variant whose SensorOris file must exist.
-        mesh_file, sensor_file, projection_dir, silhouette_files: explicit
-            overrides that replace discovery for their kind.
+        mesh_file: explicit override that replaces discovery of the mesh file.
+        sensor_file: explicit override that replaces discovery of the SensorOris file.
+        projection_dir: explicit override that replaces discovery of the projection
+            files' directory.
+        silhouette_files: explicit override that replaces discovery of the silhouette
+            files.
 
     Raises:
         DiscoveryError: no take, several takes without a selector, an unknown
@@ -340,8 +344,10 @@ def _choose_mesh(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey],
 
 def _choose_sensors(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey],
                     orientations: str, sensor_file: Path | str | None) -> dict[str, Path]:
-    """The SensorOris file of each variant found; the ``orientations`` one must exist
-    (the override stands for it)."""
+    """The SensorOris file of each variant found.
+
+    The ``orientations`` one must exist (the override stands for it).
+    """
     sensors: dict[str, Path] = {}
     if sensor_file is not None:
         sensors[orientations] = Path(sensor_file)
@@ -388,8 +394,10 @@ def _choose_projections(inventory: Inventory, key: _TakeKey, keys: list[_TakeKey
 def _usable_views(
     silhouettes: dict[int, Path], projections: dict[int, Path], key: _TakeKey, root: Path,
 ) -> tuple[list[int], dict[int, str], list[DatasetWarning]]:
-    """The views with both silhouettes and a projection file; the others are skipped
-    with a warning. No usable view is an error."""
+    """The views with both silhouettes and a projection file.
+
+    The others are skipped with a warning. No usable view is an error.
+    """
     skipped: dict[int, str] = {}
     warnings: list[DatasetWarning] = []
     for view in sorted(set(silhouettes) - set(projections)):

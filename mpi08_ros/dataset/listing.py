@@ -57,9 +57,12 @@ class TakeListing:
                    views=take.views, image_size=take.image_size())
 
     def as_dict(self, describe=str) -> dict[str, Any]:
-        """JSON-ready: ``take``, ``actor``, ``sequence``, ``take_number``, then either
+        """The listing as a JSON-ready dict.
+
+        Its keys are ``take``, ``actor``, ``sequence``, ``take_number``, then either
         ``frames``, ``fps``, ``duration_s``, ``views``, ``image_size`` or ``error``
-        (the error as ``describe`` words it)."""
+        (the error as ``describe`` words it).
+        """
         out: dict[str, Any] = {'take': self.take, 'actor': self.actor,
                                'sequence': self.sequence, 'take_number': self.take_number}
         if self.error is not None:
@@ -97,8 +100,9 @@ def take_listing(inventory: Inventory, take_id: str,
 
 
 def list_takes(root: Path | str, options: TakeOptions | None = None) -> list[TakeListing]:
-    """Every take the silhouette files under ``root`` name, sorted by take id; a take
-    whose files cannot be found or read is listed with its ``error``.
+    """Every take the silhouette files under ``root`` name, sorted by take id.
+
+    A take whose files cannot be found or read is listed with its ``error``.
 
     Raises:
         DiscoveryError: ``root`` cannot be searched.

@@ -75,9 +75,11 @@ def _element(buffer: bytes, position: int, end: int, endian: str):
 
 
 def _matrix(buffer: bytes, start: int, end: int, endian: str, depth: int = 0) -> np.ndarray:
-    """Check one miMATRIX element's contents (numeric arrays and cells only) and return
-    its value: a numeric array of the class's dtype (complex if complex), or an
-    object array of cells, both of the declared dimensions."""
+    """Check one miMATRIX element's contents (numeric arrays and cells only); return its value.
+
+    The value is a numeric array of the class's dtype (complex if complex), or an object
+    array of cells, both of the declared dimensions.
+    """
     if depth > _MAX_DEPTH:
         raise _Malformed('cells nested too deep')
     kind, data, data_end, position = _element(buffer, start, end, endian)
@@ -130,10 +132,12 @@ def _matrix(buffer: bytes, start: int, end: int, endian: str, depth: int = 0) ->
 
 def _plain_vector(buffer: bytes, start: int, end: int, endian: str,
                   header: struct.Struct) -> np.ndarray | None:
-    """A cell's value read with one unpack where it has the common layout -- real
-    numbers, two dimensions, no name, data in a full element -- checked
-    as :func:`_matrix` checks it; None for anything else (read by :func:`_matrix`).
-    Saves most of the Python work of a take's thousands of cells."""
+    """A cell's value read with one unpack where it has the common layout, else None.
+
+    The common layout is real numbers, two dimensions, no name, data in a full element;
+    it is checked as :func:`_matrix` checks it. Anything else gives None (and is read by
+    :func:`_matrix`). Saves most of the Python work of a take's thousands of cells.
+    """
     if end - start < header.size:
         return None
     (flags_kind, flags_size, flags, _, dims_kind, dims_size, rows, columns, name_kind,
@@ -216,8 +220,11 @@ def _checked_variable(element: bytes, endian: str, wanted: set[str],
 
 def _element_at(tag: bytes, position: int, total: int, endian: str,
                 path: Path) -> tuple[int, int, int] | None:
-    """(kind, size, next position) of the top-level element whose 8-byte tag is at
-    ``position`` of a ``total``-byte file; None for a small (tag-packed) element."""
+    """(kind, size, next position) of a top-level element, from its 8-byte tag.
+
+    The tag is at ``position`` of a ``total``-byte file; None for a small (tag-packed)
+    element.
+    """
     if len(tag) < 8:
         raise SilhouetteError(path, f'truncated .mat: a partial element header at byte '
                               f'{position}')
@@ -233,9 +240,10 @@ def _element_at(tag: bytes, position: int, total: int, endian: str,
 
 def read_variables(data: bytes, path: Path, wanted: set[str],
                    max_inflated: int) -> dict[str, np.ndarray]:
-    """The checked variables of ``wanted`` found in a MAT v5 file's bytes, by name (as
-    ``scipy.io.loadmat(..., squeeze_me=False)`` returns them; numeric arrays are
-    read-only views of the file's inflated bytes).
+    """The checked variables of ``wanted`` found in a MAT v5 file's bytes, by name.
+
+    They are as ``scipy.io.loadmat(..., squeeze_me=False)`` returns them; numeric arrays
+    are read-only views of the file's inflated bytes.
 
     Raises:
         SilhouetteError: truncated, oversized or malformed content.
@@ -270,8 +278,10 @@ _PEEK_BYTES = 512
 
 def _peek_name(stream: BinaryIO, position: int, size: int, compressed: bool,
                endian: str) -> str | None:
-    """The name of the variable in the top-level element at ``position`` from its
-    first bytes only, or None when they do not tell (the element is then read whole)."""
+    """The name of the variable in the top-level element at ``position``, from its first bytes.
+
+    Only those bytes are read; None when they do not tell (the element is then read whole).
+    """
     start = position + 8
     if compressed:
         stream.seek(start)
@@ -293,9 +303,10 @@ def _peek_name(stream: BinaryIO, position: int, size: int, compressed: bool,
 
 def read_header_variables(path: Path, wanted: set[str],
                           max_inflated: int) -> dict[str, np.ndarray]:
-    """Like :func:`read_variables` for a few small variables of a file on disk, reading
-    only the first bytes of every other variable (a silhouette file's header without
-    its ``frameRLE``). The file is refused beyond ``max_inflated`` inflated bytes.
+    """Like :func:`read_variables` for a few small variables of a file on disk.
+
+    Only the first bytes of every other variable are read (a silhouette file's header
+    without its ``frameRLE``). The file is refused beyond ``max_inflated`` inflated bytes.
 
     Raises:
         SilhouetteError: truncated, oversized or malformed content, or an OS error.

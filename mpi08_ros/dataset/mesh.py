@@ -199,8 +199,10 @@ def _vertex_what(nw: int) -> str:
 
 def _block(lines: _Lines, start: int, count: int, width: int, path: Path, what: str,
            kind: str) -> tuple[np.ndarray, list[int]]:
-    """Parse ``count`` lines of ``width`` numbers; one array for the block, and the
-    line numbers of its rows."""
+    """Parse ``count`` lines of ``width`` numbers.
+
+    The result is one array for the block, and the line numbers of its rows.
+    """
     block = lines[start:start + count]
     for number, tokens in block:
         expect_count(tokens, width, path, number, MeshFormatError, what)
@@ -285,8 +287,10 @@ def _check_unique_joint_ids(ids: np.ndarray, numbers: list[int], path: Path) -> 
 
 def _unit_axes(axes: np.ndarray, ids: np.ndarray, numbers: list[int], path: Path,
                warnings: list[DatasetWarning]) -> np.ndarray:
-    """The joints' rotation axes as unit vectors: slightly off ones are renormalised
-    (one warning), clearly off ones are an error."""
+    """The joints' rotation axes as unit vectors.
+
+    Slightly off ones are renormalised (one warning), clearly off ones are an error.
+    """
     axes = np.ascontiguousarray(axes)
     if not len(axes):
         return axes

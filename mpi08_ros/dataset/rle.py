@@ -216,7 +216,8 @@ def fill_mask(runs: Runs, height: int, width: int, order: str = 'column',
 
     Args:
         runs: foreground intervals in visiting order (sorted, disjoint).
-        height, width: image size in pixels.
+        height: image height in pixels.
+        width: image width in pixels.
         order: ``column`` (MATLAB ``img(:)``) or ``row``.
         out: optional (H, W) uint8 array to fill (e.g. a view into a message
             buffer); it is cleared first.

@@ -49,8 +49,11 @@ class RunStore:
             self._file.write(data.data)
 
     def extend(self, values: np.ndarray, offsets: np.ndarray) -> None:
-        """Store many frames at once: frame k's stream is ``values[offsets[k]:offsets[k + 1]]``
-        (values must fit int32; ``offsets[0]`` is 0)."""
+        """Store many frames at once.
+
+        Frame k's stream is ``values[offsets[k]:offsets[k + 1]]`` (values must fit int32;
+        ``offsets[0]`` is 0).
+        """
         data = np.ascontiguousarray(values, dtype=np.int32)
         base = self._offsets[-1]
         bounds = offsets.tolist()

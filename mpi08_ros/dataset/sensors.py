@@ -179,9 +179,10 @@ def _parse_sensor_line(tokens: list[str], count: int, path: Path,
 
 
 def read_sensor_header(path: Path | str) -> tuple[int, int]:
-    """(Numframes, NumSensors) of a SensorOris*.dat file from its first line only, as
-    written (:func:`read_sensor_stream` checks them against the lines that follow).
-    A file whose header is not a plain ASCII line near the top is read whole.
+    """(Numframes, NumSensors) of a SensorOris*.dat file, read from its first line only.
+
+    They are as written (:func:`read_sensor_stream` checks them against the lines that
+    follow). A file whose header is not a plain ASCII line near the top is read whole.
 
     Raises:
         SensorFormatError: naming the file and line.

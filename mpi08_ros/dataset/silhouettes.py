@@ -307,8 +307,10 @@ BATCH_FRAMES = 512
 
 
 class _Batch(NamedTuple):
-    """Consecutive frames' streams: frame k's is ``values[offsets[k]:offsets[k + 1]]``;
-    ``lines`` are their line numbers in a .dat file (None elsewhere)."""
+    """Consecutive frames' streams: frame k's is ``values[offsets[k]:offsets[k + 1]]``.
+
+    ``lines`` are their line numbers in a .dat file (None elsewhere).
+    """
 
     values: np.ndarray
     offsets: np.ndarray
@@ -324,8 +326,11 @@ def _pack(streams: list[np.ndarray], lines: list[int | None]) -> _Batch:
 
 
 def _batched(frames) -> Iterator[_Batch]:
-    """Batches of (line, stream) pairs. A frame that fails to parse is raised only once
-    the frames before it were handed on, so the first bad frame is the one reported."""
+    """Batches of (line, stream) pairs.
+
+    A frame that fails to parse is raised only once the frames before it were handed on,
+    so the first bad frame is the one reported.
+    """
     streams: list[np.ndarray] = []
     lines: list[int | None] = []
     iterator = iter(frames)
@@ -348,8 +353,10 @@ def _batched(frames) -> Iterator[_Batch]:
 
 
 def _cell_batches(raw: dict, path: Path, height: int, width: int) -> Iterator[_Batch]:
-    """Batches of a frameRLE cell array's frames; cells already in memory (v5) are
-    released as they are converted."""
+    """Batches of a frameRLE cell array's frames.
+
+    Cells already in memory (v5) are released as they are converted.
+    """
     cells = raw.pop('frameRLE')
     limit = 2 * height * width + 2
     if isinstance(cells, _V73Cells):
@@ -377,8 +384,10 @@ def _cell_batches(raw: dict, path: Path, height: int, width: int) -> Iterator[_B
 
 
 def _numeric_cells(cells: list, limit: int) -> _Batch | None:
-    """The batch of cells that :func:`_as_stream` would all accept, at once; None if one
-    of them would be refused."""
+    """The batch of cells that :func:`_as_stream` would all accept, at once.
+
+    None if one of them would be refused.
+    """
     kinds = set()
     for cell in cells:
         if not isinstance(cell, np.ndarray) or cell.size > limit:
@@ -401,8 +410,11 @@ def _numeric_cells(cells: list, limit: int) -> _Batch | None:
 
 
 def _dat_lines(path: Path):
-    """(line number, tokens) of a .dat file's non-blank, non-comment lines, read and
-    decoded (UTF-8, else Latin-1) one at a time: the file is never read whole."""
+    """(line number, tokens) of a .dat file's non-blank, non-comment lines.
+
+    The lines are read and decoded (UTF-8, else Latin-1) one at a time: the file is never
+    read whole.
+    """
     try:
         size = path.stat().st_size
         if path.is_dir():
@@ -560,10 +572,11 @@ def _header(raw: dict, path: Path, also: tuple[str, ...] = ()) -> SilhouetteHead
 
 
 def read_silhouette_header(path: Path | str) -> SilhouetteHeader:
-    """Read only a silhouette file's header values (size, ``nframes``,
-    ``samplingRate``): a ``.dat`` file up to its first line of runs, a v5/v7 ``.mat``
-    file's small variables (the first bytes of ``frameRLE`` name it and it is
-    skipped), a v7.3 file's scalar datasets. ``nframes`` is taken as written.
+    """Read only a silhouette file's header values (size, ``nframes``, ``samplingRate``).
+
+    What is read is a ``.dat`` file up to its first line of runs, a v5/v7 ``.mat`` file's
+    small variables (the first bytes of ``frameRLE`` name it and it is skipped), or a v7.3
+    file's scalar datasets. ``nframes`` is taken as written.
 
     Raises:
         SilhouetteError: naming the file.

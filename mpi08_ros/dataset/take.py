@@ -142,8 +142,11 @@ class Take:
         return source_files(self.files, self.orientation_variant, self.views)
 
     def sensor_positions(self) -> np.ndarray:
-        """(S, 3) rest-pose position of each sensor's joint, file units, dataset world;
-        the mesh's centroid for a joint id that names no listed joint (warned at open)."""
+        """(S, 3) rest-pose position of each sensor's joint, file units, dataset world.
+
+        The mesh's centroid stands for a joint id that names no listed joint (warned at
+        open).
+        """
         index = {int(joint): k for k, joint in enumerate(self.mesh.joint_ids)}
         centroid = self.mesh.vertices.mean(axis=0)
         return np.array([self.mesh.joint_positions[index[int(joint)]] if int(joint) in index
@@ -156,8 +159,11 @@ class Take:
 
 def source_files(files: TakeFiles, orientations: str, views: tuple[int, ...] | list[int]
                  ) -> list[SourceFile]:
-    """The files a take of ``files`` with these orientations and views reads, in a fixed
-    order (mesh, sensors, projections, silhouettes), each with its size and sha256."""
+    """The files a take of ``files`` with these orientations and views reads.
+
+    They come in a fixed order (mesh, sensors, projections, silhouettes), each with its
+    size and sha256.
+    """
     entries = [('mesh', files.mesh), (f'sensors_{orientations}', files.sensors[orientations])]
     entries += [(f'projection_{view:02d}', files.projections[view]) for view in views]
     entries += [(f'silhouettes_{view:02d}', files.silhouettes[view]) for view in views]
@@ -177,9 +183,10 @@ def source_files(files: TakeFiles, orientations: str, views: tuple[int, ...] | l
 
 def take_source_files(path: Path | str, options: TakeOptions | None = None,
                       **changes: Any) -> list[SourceFile]:
-    """What :meth:`Take.source_files` of ``open_take(path, options, **changes)`` would
-    return, found and hashed without reading the files as data (for deciding
-    whether an existing conversion is up to date).
+    """What :meth:`Take.source_files` of ``open_take(path, options, **changes)`` would return.
+
+    The files are found and hashed without reading them as data (for deciding whether an
+    existing conversion is up to date).
 
     Raises:
         DatasetError: the take's files cannot be found or read.
@@ -206,8 +213,9 @@ class FrameRangeError(OptionError):
 
 
 def frame_range(num_frames: int, start: int, end: int) -> tuple[int, int]:
-    """Validate an inclusive frame range (end -1 = the last frame) against a take's
-    length; returns (start, last).
+    """Validate an inclusive frame range against a take's length; returns (start, last).
+
+    An ``end`` of -1 stands for the last frame.
 
     Raises:
         FrameRangeError: naming the bound that is wrong.
@@ -328,8 +336,10 @@ def _decide_rle_order(cameras: dict[int, Camera], silhouettes: dict[int, Silhoue
 
 
 def _named_unit_sensors(sensors: SensorStream, given: tuple[str, ...]) -> SensorStream:
-    """The stream with its final names (given, MPI08's five, or the sanitised labels) and
-    every quaternion unit to :data:`UNIT_TOLERANCE`."""
+    """The stream with its final names and every quaternion unit to :data:`UNIT_TOLERANCE`.
+
+    The final names are the given ones, MPI08's five, or the sanitised labels.
+    """
     if given:
         if len(given) != sensors.num_sensors:
             raise SENSOR_NAMES.error(
@@ -373,8 +383,9 @@ def selected_views(files: TakeFiles, views: tuple[int, ...], root: Path) -> list
 
 def common_length(counts: dict[str, int], sensor_path: Path, root: Path,
                   warnings: list[DatasetWarning]) -> int:
-    """The take's length: the shortest of its streams' frame ``counts`` (by stream
-    name), with a warning when they differ.
+    """The take's length: the shortest of its streams' frame ``counts`` (by stream name).
+
+    A warning is added when the counts differ.
 
     Raises:
         DatasetError: the take has no frames.

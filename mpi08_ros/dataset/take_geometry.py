@@ -42,7 +42,7 @@ OUTLINE_SAMPLES = 400
 
 
 def take_cameras(take: Take) -> dict[int, PinholeCamera]:
-    """view -> :class:`PinholeCamera` of a take's calibrated views (file length unit)."""
+    """The :class:`PinholeCamera` of each calibrated view of a take, by view (file length unit)."""
     return {view: camera(take.cameras[view].K, take.cameras[view].M, take.image_size(view))
             for view in take.views}
 
@@ -59,9 +59,11 @@ def take_masks_in_order(take: Take) -> OrderedMaskSource:
 
 def take_consistency(take: Take, num_frames: int = 5, *, check_order: bool = True,
                      **options: Any) -> ConsistencyReport:
-    """:func:`~mpi08_ros.geometry.check_consistency` on ``num_frames`` evenly spaced
-    frames of a take. With ``check_order``, the other RLE pixel order is checked too
-    (doubles the time). ``options`` go to :func:`~mpi08_ros.geometry.check_consistency`.
+    """Check a take's consistency on ``num_frames`` evenly spaced frames.
+
+    This is :func:`~mpi08_ros.geometry.check_consistency` on those frames. With
+    ``check_order``, the other RLE pixel order is checked too (doubles the time).
+    ``options`` go to :func:`~mpi08_ros.geometry.check_consistency`.
     """
     other = None
     if check_order:
@@ -76,8 +78,11 @@ def take_consistency(take: Take, num_frames: int = 5, *, check_order: bool = Tru
 
 
 def take_rle_order(take: Take, num_frames: int = 3, **options: Any) -> OrderDecision:
-    """:func:`~mpi08_ros.geometry.decide_rle_order` on ``num_frames`` evenly spaced
-    frames of a take, its runs decoded in both orders."""
+    """Decide a take's RLE pixel order on ``num_frames`` evenly spaced frames.
+
+    This is :func:`~mpi08_ros.geometry.decide_rle_order` on those frames of the take, its
+    runs decoded in both orders.
+    """
     return decide_rle_order(take_cameras(take), take_masks_in_order(take),
                             sample_frames(take.num_frames, num_frames), take.mesh.vertices,
                             take.length_unit.scale, **options)

@@ -11,8 +11,10 @@ from mpi08_ros.demo.synthetic import write_demo_take
 
 
 def demo_take_dir() -> Path:
-    """``$XDG_CACHE_HOME/mpi08_ros/demo_take_<version>`` (default ``~/.cache``), written on
-    first use; safe when several processes start at once."""
+    """``$XDG_CACHE_HOME/mpi08_ros/demo_take_<version>`` (default ``~/.cache``), made on first use.
+
+    Writing it is safe when several processes start at once.
+    """
     cache = Path(os.environ.get('XDG_CACHE_HOME') or Path.home() / '.cache')
     target = cache / 'mpi08_ros' / f'demo_take_{__version__}'
     if not (target / '.complete').exists():

@@ -43,9 +43,14 @@ def write_mesh(path: Path, vertices: np.ndarray, faces: np.ndarray, skin_ids: np
     """Write MeshModel.dat.
 
     Args:
-        vertices: (V, 3); faces: (F, 3) 0-based; skin_ids/skin_weights: (V, W).
+        path: the file to write.
+        vertices: (V, 3) vertex positions.
+        faces: (F, 3) vertex indices, 0-based.
+        skin_ids: (V, W) the joint ids skinning each vertex.
+        skin_weights: (V, W) the matching skinning weights.
         joints: (id, (x, y, z), (w1, w2, w3), parent id, ball) per listed joint.
-        face_base: 1 (MATLAB) or 0.
+        face_base: 1 (MATLAB) or 0, the base of the face indices written.
+        style: the text layout (line end and field separator).
     """
     rows = [style.join([len(vertices), len(faces), len(joints), skin_ids.shape[1]])]
     for vertex, ids, weights in zip(vertices, skin_ids, skin_weights):

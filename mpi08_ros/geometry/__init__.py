@@ -1,5 +1,7 @@
-"""Geometry on plain arrays (numpy + scipy, no ROS): projection, voxel visual hull,
-silhouette consistency and the RLE pixel-order decision.
+"""Geometry on plain arrays (numpy + scipy, no ROS).
+
+It covers projection, the voxel visual hull, silhouette consistency and the RLE
+pixel-order decision.
 
 Everything is in the dataset's own units and frames: world points in the file's
 length unit (y-up world), ``M`` (4, 4) world to camera, ``P = [K | 0] M``, pixel

@@ -1,5 +1,7 @@
-"""Do a take's silhouettes, calibration and mesh agree? And in which pixel order
-are its silhouettes run-length encoded?
+"""Silhouette consistency checks and the RLE pixel-order decision for a take.
+
+Do a take's silhouettes, calibration and mesh agree? And in which pixel order are its
+silhouettes run-length encoded?
 
 :func:`check_consistency` carves the visual hull of a few frames (see
 :mod:`.hull`), reprojects it into every view and reports the per-view IoU with
@@ -161,16 +163,20 @@ class ConsistencyReport:
 
 
 def sample_frames(num_frames: int, count: int) -> list[int]:
-    """``count`` evenly spaced frame indices over ``0..num_frames-1`` (first and
-    last included; fewer if the take is shorter)."""
+    """``count`` evenly spaced frame indices over ``0..num_frames-1``.
+
+    The first and last frames are included; there are fewer if the take is shorter.
+    """
     if num_frames <= 0 or count <= 0:
         return []
     return sorted({int(round(x)) for x in np.linspace(0, num_frames - 1, min(count, num_frames))})
 
 
 def mesh_projection(vertices: np.ndarray, cam: PinholeCamera) -> tuple[float, float]:
-    """(fraction in front of the camera, fraction in front and inside the image) of
-    (V, 3) world points, file length unit."""
+    """(fraction in front of the camera, fraction in front and inside the image) of points.
+
+    The points are (V, 3) world points, file length unit.
+    """
     if len(vertices) == 0:
         return 0.0, 0.0
     seen = project(vertices, cam.K, cam.M, cam.size)
@@ -179,8 +185,11 @@ def mesh_projection(vertices: np.ndarray, cam: PinholeCamera) -> tuple[float, fl
 
 def _length_unit_hints(cameras: Sequence[PinholeCamera], centre: np.ndarray, extent: float,
                        scale: float) -> list[str]:
-    """Warnings when the mesh is no person-sized or the cameras are implausibly
-    near or far in mesh sizes (calibration and mesh in different units)."""
+    """Warnings when the mesh is not person-sized or the cameras are implausibly near or far.
+
+    Camera distances are counted in mesh sizes; both hints point to calibration and mesh
+    in different units.
+    """
     hints = []
     low, high = PERSON_EXTENT_M
     if not low <= extent * scale <= high:
@@ -198,8 +207,10 @@ def _length_unit_hints(cameras: Sequence[PinholeCamera], centre: np.ndarray, ext
 
 
 def _diagnose(views: list[ViewConsistency], unit_hints: list[str], checked: bool) -> list[str]:
-    """Warnings naming likely causes, from the per-view figures (``checked``: a
-    hull was carved, so the IoUs mean something)."""
+    """Warnings naming likely causes, from the per-view figures.
+
+    ``checked`` means a hull was carved, so the IoUs mean something.
+    """
     out = list(unit_hints)
     low = [v for v in views if v.iou_mean is not None and v.iou_mean < IOU_WARN]
     empty = [v.view for v in views if v.iou_mean is None]
@@ -243,8 +254,10 @@ def _diagnose(views: list[ViewConsistency], unit_hints: list[str], checked: bool
 
 @dataclass
 class _Figures:
-    """Per (frame, view) figures of one mask source: (F, V) arrays over the frames
-    evaluated (``foreground`` also over the frame whose carving was refused)."""
+    """Per (frame, view) figures of one mask source: (F, V) arrays over the frames evaluated.
+
+    ``foreground`` also covers the frame whose carving was refused.
+    """
 
     iou: np.ndarray
     coverage: np.ndarray
@@ -284,9 +297,12 @@ def _nanmean(values: np.ndarray) -> float | None:
 
 def _clearly_better(winner: tuple[float | None, float | None], loser: float | None,
                     min_iou: float, margin: float) -> bool:
-    """The order-decision rule on (mean IoU, mean coverage) of the winner and the
-    loser's mean IoU: the winner is consistent (IoU >= min_iou, coverage >=
-    :data:`COVERAGE_WARN`) and leads by ``margin`` IoU."""
+    """The order-decision rule: is the winner consistent and ahead by ``margin`` IoU?
+
+    It takes (mean IoU, mean coverage) of the winner and the loser's mean IoU. The winner
+    must be consistent (IoU >= min_iou, coverage >= :data:`COVERAGE_WARN`) and lead by
+    ``margin`` IoU.
+    """
     iou, coverage = winner
     return (iou is not None and coverage is not None and iou >= min_iou
             and coverage >= COVERAGE_WARN and iou >= (loser or 0.0) + margin)
@@ -460,8 +476,12 @@ def decide_rle_order(cameras: Mapping[int, PinholeCamera], masks: OrderedMaskSou
         frames: the sample frames.
         mesh_vertices: (V, 3) rest-pose mesh, file length unit (sizes the box).
         metres_per_unit: the file's length unit in metres.
-        voxel_size_m, step, max_voxels: as for :func:`check_consistency`.
-        min_iou, margin: the rule.
+        voxel_size_m: fine voxel edge, metres (as for :func:`check_consistency`).
+        step: IoU sampling step, pixels (as for :func:`check_consistency`).
+        min_iou: the rule: the least mean IoU of the winning order.
+        margin: the rule: the least IoU lead of the winning order over the other.
+        max_voxels: cap on the fine grid, dense equivalent (as for
+            :func:`check_consistency`).
     """
     began = time.perf_counter()
     views = sorted(cameras)

@@ -1,5 +1,4 @@
-"""Voxel visual hull of one frame's silhouettes, carved coarse to fine, and its
-reprojection into each view.
+"""Voxel visual hull of one frame's silhouettes, carved coarse to fine, and reprojected per view.
 
 The hull is the standard centre-sampled voxel hull: a voxel of the fine grid is
 kept iff its centre projects inside the image and onto a foreground pixel in
@@ -257,9 +256,10 @@ class _View:
 
 
 def _pooled_integral(mask: np.ndarray, pool: int) -> tuple[tuple[int, int], np.ndarray]:
-    """Integral image of the mask max-pooled to ``pool`` x ``pool`` blocks, over the
-    blocks of the foreground's bounding box only (the person is a small part of
-    the image, and cumulative sums along rows are slow in numpy).
+    """Integral image of the mask max-pooled to ``pool`` x ``pool`` blocks.
+
+    It covers the blocks of the foreground's bounding box only (the person is a small
+    part of the image, and cumulative sums along rows are slow in numpy).
 
     Returns:
         (first block row, first block column) and the (R + 1, C + 1) int32 integral.
@@ -307,12 +307,11 @@ def _prepare(mask: np.ndarray, cam: PinholeCamera, pool: int) -> _View:
 
 def _block_range(low: np.ndarray, high: np.ndarray, size: int,
                  pool: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pooled blocks holding the pixels that centre rounding of a coordinate in
-    [low, high] (pixels, ``low`` and ``high`` already + 0.5) can reach.
+    """Pooled blocks holding the pixels centre rounding of a coordinate in [low, high] can reach.
 
-    Pixels ``c0 <= p < e`` are reachable with ``c0 = max(floor(low), 0)`` and
-    ``e = min(floor(high) + 1, size)``. Returns the first block, the exclusive
-    last block and ``c0 < e`` (any pixel inside the image).
+    ``low`` and ``high`` are in pixels, already + 0.5. Pixels ``c0 <= p < e`` are reachable
+    with ``c0 = max(floor(low), 0)`` and ``e = min(floor(high) + 1, size)``. Returns the
+    first block, the exclusive last block and ``c0 < e`` (any pixel inside the image).
     """
     # Clipping first keeps the casts defined; values are >= 0, so casting floors.
     first = np.clip(low - _EPS_PX, 0.0, size).astype(np.int32)
@@ -329,23 +328,24 @@ def _ratio_range(low: np.ndarray, high: np.ndarray, z_low: np.ndarray,
 
 def _may_contain(view: _View, q: np.ndarray, size: float, origin: np.ndarray,
                  reach: float) -> np.ndarray:
-    """(N,) bool: could a fine voxel centre inside each coarse voxel pass the fine
-    test in this view?
+    """(N,) bool: could a fine voxel centre inside each coarse voxel pass the fine test?
+
+    The fine test is the one of this view. Interval arithmetic in the camera frame: those
+    points' camera coordinates lie within ``centre +- reach * sum_j |A_ij|`` per axis, so
+    their normalised coordinates x/z, y/z lie in the ratio intervals and their pixels in
+    the rectangle K maps them to: a superset of the cube's projection (as tight as its 8
+    projected corners up to O(reach^2 / z^2)) for the cost of one point. True if the cube
+    may reach both behind and in front of the camera (unbounded projection), else if that
+    rectangle holds foreground in the pooled mask (four look-ups in its integral image).
 
     Args:
+        view: the view prepared for carving (camera, pooled mask and its integral image).
         q: (3, N) float64 voxel indices of a level (voxel edge ``size``, grid
             corner ``origin``).
+        size: the voxel edge of ``q``'s level, file length unit.
+        origin: (3,) world position of the grid's corner, file length unit.
         reach: how far (per axis) from a coarse voxel's centre the centres of
             its fine voxels lie: ``(size - fine size) / 2``.
-
-    Interval arithmetic in the camera frame: those points' camera coordinates
-    lie within ``centre +- reach * sum_j |A_ij|`` per axis, so their normalised
-    coordinates x/z, y/z lie in the ratio intervals and their pixels in the
-    rectangle K maps them to: a superset of the cube's projection (as tight as
-    its 8 projected corners up to O(reach^2 / z^2)) for the cost of one point.
-    True if the cube may reach both behind and in front of the camera
-    (unbounded projection), else if that rectangle holds foreground in the
-    pooled mask (four look-ups in its integral image).
     """
     A = view.A
     cam = (size * A) @ q
@@ -381,8 +381,10 @@ def _may_contain(view: _View, q: np.ndarray, size: float, origin: np.ndarray,
 
 
 def _centre_inside(view: _View, q: np.ndarray, size: float, origin: np.ndarray) -> np.ndarray:
-    """(N,) bool: does each voxel centre project in front of the camera onto a
-    foreground pixel of the image? ``q``: (3, N) fine voxel indices."""
+    """(N,) bool: does each voxel centre project in front of the camera onto a foreground pixel?
+
+    The pixel must be one of the image's. ``q``: (3, N) fine voxel indices.
+    """
     P = view.P
     hom = (size * P[:, :3]) @ q
     hom += (P[:, :3] @ (origin + 0.5 * size) + P[:, 3])[:, None]
@@ -564,10 +566,12 @@ class Overlap:
 
     @property
     def coverage(self) -> np.ndarray:
-        """(V,) fraction of the silhouette the reprojected hull covers (recall);
-        NaN where the silhouette is empty. Near 1 for consistent views whatever
-        the voxel size, since the hull's voxel centres project into every
-        silhouette; what the hull cannot explain lowers it."""
+        """(V,) fraction of the silhouette the reprojected hull covers (recall).
+
+        NaN where the silhouette is empty. Near 1 for consistent views whatever the voxel
+        size, since the hull's voxel centres project into every silhouette; what the hull
+        cannot explain lowers it.
+        """
         with np.errstate(divide='ignore', invalid='ignore'):
             return np.where(self.silhouette > 0,
                             self.intersection / np.maximum(self.silhouette, 1), np.nan)
@@ -575,8 +579,10 @@ class Overlap:
 
 def silhouette_overlap(hull: Hull, masks: Sequence[np.ndarray],
                        cameras: Sequence[PinholeCamera], step: int = IOU_STEP) -> Overlap:
-    """Compare the reprojected hull with each view's silhouette at the sample
-    pixels (every ``step``-th row and column, see :func:`reproject`)."""
+    """Compare the reprojected hull with each view's silhouette at the sample pixels.
+
+    The sample pixels are every ``step``-th row and column (see :func:`reproject`).
+    """
     counts = np.zeros((3, len(cameras)), dtype=np.int64)
     surface = hull.grid.centres(hull.surface())
     for index, (mask, cam) in enumerate(zip(masks, cameras)):
@@ -611,8 +617,13 @@ def default_grid(cameras: Sequence[PinholeCamera], mesh_vertices: np.ndarray,
     """:func:`plan_grid` over :func:`hull_bounds` with the voxel size given in metres.
 
     Args:
+        cameras: the calibrated views.
+        mesh_vertices: (V, 3) rest-pose mesh, file length unit (sizes the box).
         metres_per_unit: the file's length unit in metres (e.g. 0.001 for mm).
         voxel_size_m: fine voxel edge, metres.
+        box_scale: carving box half edge per mesh extent (see :func:`hull_bounds`).
+        max_voxels: cap on the fine grid's voxel count (dense equivalent); see
+            :func:`plan_grid`.
     """
     if not (math.isfinite(metres_per_unit) and metres_per_unit > 0):
         raise ValueError(f'metres per unit must be a positive number, not {metres_per_unit!r}')

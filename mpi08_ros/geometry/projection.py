@@ -82,8 +82,7 @@ class Projection:
 
     @property
     def pixels(self) -> np.ndarray:
-        """(N, 2) int64 (column, row) of the pixel each point falls in (valid where
-        ``inside``)."""
+        """(N, 2) int64 (column, row) of the pixel each point falls in (valid where ``inside``)."""
         return pixel_indices(self.uv)
 
 
@@ -93,7 +92,8 @@ def project(points: np.ndarray, K: np.ndarray, M: np.ndarray,
 
     Args:
         points: (N, 3) world points, file length unit.
-        K: (3, 3) intrinsics; M: (4, 4) world-to-camera.
+        K: (3, 3) intrinsics.
+        M: (4, 4) world-to-camera.
         size: (width, height) in pixels for the in-image test (None: every point in
             front of the camera counts as inside).
 
@@ -113,17 +113,21 @@ def project(points: np.ndarray, K: np.ndarray, M: np.ndarray,
 
 
 def in_image(uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """(N,) bool: pixel coordinates (N, 2) inside a (width, height) image, i.e. in
-    ``[-0.5, w - 0.5) x [-0.5, h - 0.5)`` (NaN is outside)."""
+    """(N,) bool: pixel coordinates (N, 2) inside a (width, height) image.
+
+    Inside means in ``[-0.5, w - 0.5) x [-0.5, h - 0.5)`` (NaN is outside).
+    """
     width, height = size
     u, v = uv[:, 0], uv[:, 1]
     return (u >= -0.5) & (u < width - 0.5) & (v >= -0.5) & (v < height - 0.5)
 
 
 def pixel_indices(uv: np.ndarray) -> np.ndarray:
-    """(N, 2) int64 (column, row) of the pixels that (N, 2) coordinates fall in:
-    ``floor(uv + 0.5)``, since [0, 0] is a pixel centre. NaN/inf give garbage: test
-    :func:`in_image` first."""
+    """(N, 2) int64 (column, row) of the pixels that (N, 2) coordinates fall in.
+
+    They are ``floor(uv + 0.5)``, since [0, 0] is a pixel centre. NaN/inf give garbage:
+    test :func:`in_image` first.
+    """
     with np.errstate(invalid='ignore'):
         return np.floor(uv + 0.5).astype(np.int64)
 

@@ -203,17 +203,22 @@ def _pad_to_wire(buffer: bytearray) -> bytes:
 
 
 def serialize(msg) -> bytes:
-    """CDR bytes of a ROS 2 message instance, padding zeroed (deterministic),
-    length a multiple of 4 (as on the wire)."""
+    """CDR bytes of a ROS 2 message instance, padding zeroed (deterministic).
+
+    The length is a multiple of 4 (as on the wire).
+    """
     writer = CdrWriter()
     _encode_into(writer, msg, _plan(type(msg)))
     return _pad_to_wire(writer.buffer)
 
 
 def padding_ranges(msg) -> list[tuple[int, int]]:
-    """The (start, end) byte ranges of a message's CDR alignment padding (header
-    included in the offsets): the bytes ``rclpy.serialization.serialize_message`` leaves
-    uninitialised, so a comparison with its output must skip them."""
+    """The (start, end) byte ranges of a message's CDR alignment padding.
+
+    The header is included in the offsets. These are the bytes
+    ``rclpy.serialization.serialize_message`` leaves uninitialised, so a comparison with
+    its output must skip them.
+    """
     writer = CdrWriter(track_padding=True)
     _encode_into(writer, msg, _plan(type(msg)))
     assert writer.padding is not None
@@ -221,8 +226,11 @@ def padding_ranges(msg) -> list[tuple[int, int]]:
 
 
 def serialize_marked(msg, marks: Iterable[str]) -> tuple[bytes, dict[str, int]]:
-    """CDR bytes plus the byte offset (from the start, header included) at which
-    each named top-level field's data begins (after its alignment)."""
+    """CDR bytes plus the byte offset at which each named top-level field's data begins.
+
+    Offsets count from the start, header included, and point after the field's
+    alignment.
+    """
     writer = CdrWriter()
     offsets: dict[str, int] = {}
     marks = tuple(marks)
@@ -282,8 +290,9 @@ class MessageTemplate:
 
 
 class BlobTemplate:
-    """A stamped message ending in a ``uint8[]`` of fixed length (``Image.data``),
-    written straight into a caller's buffer (e.g. a reserved MCAP chunk region).
+    """A stamped message ending in a ``uint8[]`` of fixed length (``Image.data``).
+
+    It is written straight into a caller's buffer (e.g. a reserved MCAP chunk region).
 
     Args:
         msg: the message with ``field`` empty; ``field`` must be its last field.
@@ -307,9 +316,11 @@ class BlobTemplate:
         self.size = wire_length(len(self._prefix) + length)
 
     def fill(self, buffer: bytearray | memoryview, stamp_ns: int) -> np.ndarray:
-        """Write the message into ``buffer`` (``size`` bytes) but for the blob's bytes;
-        returns a (length,) uint8 view of them for the caller to fill. Delete the view
-        before releasing ``buffer``."""
+        """Write the message into ``buffer`` (``size`` bytes) but for the blob's bytes.
+
+        The result is a (length,) uint8 view of those bytes for the caller to fill. Delete
+        the view before releasing ``buffer``.
+        """
         head = len(self._prefix)
         buffer[:head] = self._prefix
         _pack_stamp(buffer, stamp_ns)
@@ -318,10 +329,11 @@ class BlobTemplate:
 
 
 class SequenceTemplate:
-    """A message whose only field is a sequence of stamped messages -- tf2_msgs/TFMessage
-    (``geometry_msgs/TransformStamped[] transforms``) -- encoded without its generated
-    class, which a pip-only install does not have: a uint32 count, then the elements,
-    aligned from the payload start as CDR requires.
+    """A message whose only field is a sequence of stamped messages, encoded without its class.
+
+    The message is tf2_msgs/TFMessage (``geometry_msgs/TransformStamped[] transforms``),
+    encoded without its generated class, which a pip-only install does not have: a uint32
+    count, then the elements, aligned from the payload start as CDR requires.
 
     Args:
         elements: the stamped elements (all of one type).

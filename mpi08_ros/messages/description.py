@@ -1,6 +1,9 @@
-"""The take, described: one function for ``mpi08/take_info`` (JSON) and the MCAP ``mpi08``
-metadata record (the same keys, values as strings), and the facts ``mpi08 info`` prints
-(:func:`take_summary`, :func:`geometry_summary`)."""
+"""The take, described for ``mpi08/take_info``, the MCAP metadata and ``mpi08 info``.
+
+One function serves ``mpi08/take_info`` (JSON) and the MCAP ``mpi08`` metadata record
+(the same keys, values as strings); others give the facts ``mpi08 info`` prints
+(:func:`take_summary`, :func:`geometry_summary`).
+"""
 
 from __future__ import annotations
 
@@ -23,7 +26,8 @@ def describe_take(take: Take, frames: names.FrameIds, *, first_frame: int, last_
     Args:
         take: the take.
         frames: the stream's frame ids.
-        first_frame, last_frame: the played (converted) inclusive range.
+        first_frame: the first frame of the played (converted) inclusive range.
+        last_frame: the last frame of the played (converted) inclusive range.
         origin_ns: the stamp origin of the stamp rule.
         imu_tf: whether ``/tf`` carries the IMU frames.
         resolve: relative topic name -> the name subscribers see.
@@ -67,8 +71,10 @@ def as_metadata(description: dict[str, Any]) -> dict[str, str]:
 
 
 def take_summary(take: Take, frames: names.FrameIds) -> dict[str, Any]:
-    """The take's facts as a JSON-ready dict (``mpi08 info --json``); ``frames`` are the
-    stream's frame ids. Lengths in metres where a key says ``_m``."""
+    """The take's facts as a JSON-ready dict (``mpi08 info --json``).
+
+    ``frames`` are the stream's frame ids. Lengths are in metres where a key says ``_m``.
+    """
     width, height = take.image_size()
     files = take.files
     return {
@@ -126,8 +132,10 @@ def _rle_order(take: Take) -> dict[str, Any]:
 
 
 def geometry_summary(report: ConsistencyReport) -> dict[str, Any]:
-    """The consistency report (:class:`~mpi08_ros.geometry.ConsistencyReport`) as ``info``
-    shows it: verdict, frames, voxel size, IoU and mesh projection per view, warnings."""
+    """The consistency report (:class:`~mpi08_ros.geometry.ConsistencyReport`) as ``info`` shows it.
+
+    It holds the verdict, frames, voxel size, IoU and mesh projection per view, and warnings.
+    """
     return {
         'verdict': report.verdict, 'frames': report.frames,
         'voxel_size_m': report.voxel_size_m, 'iou_mean': report.iou_mean,

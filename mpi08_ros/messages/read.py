@@ -34,8 +34,11 @@ MASK_ENCODINGS = ('mono8', '8UC1')
 
 
 class MessageError(Mpi08Error):
-    """A received message that cannot be used (wrong encoding, sizes that disagree,
-    a degenerate pose); the message says what is wrong."""
+    """A received message that cannot be used.
+
+    The cause is a wrong encoding, sizes that disagree or a degenerate pose; the message
+    says what is wrong.
+    """
 
 
 def stamp_ns(stamp: Time) -> int:
@@ -44,8 +47,9 @@ def stamp_ns(stamp: Time) -> int:
 
 
 def pose_matrix(pose: Pose) -> np.ndarray:
-    """(4, 4) transform a Pose describes: the posed frame's points to its parent's
-    (``[R | t]``, metres). The quaternion is normalised.
+    """(4, 4) transform a Pose describes: the posed frame's points to its parent's.
+
+    It is ``[R | t]``, metres. The quaternion is normalised.
 
     Raises:
         MessageError: a non-finite pose or a zero quaternion.
@@ -116,8 +120,10 @@ def mask(image: Image) -> np.ndarray:
 
 
 def marker_points(marker: Marker) -> np.ndarray:
-    """(N, 3) float64 points of a Marker in its header's frame (metres): the
-    marker's pose applied, an all-zero orientation read as identity (as RViz does)."""
+    """(N, 3) float64 points of a Marker in its header's frame (metres).
+
+    The marker's pose is applied, an all-zero orientation read as identity (as RViz does).
+    """
     points = np.array([(p.x, p.y, p.z) for p in marker.points], dtype=np.float64).reshape(-1, 3)
     q = marker.pose.orientation
     if (q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0):
@@ -128,9 +134,11 @@ def marker_points(marker: Marker) -> np.ndarray:
 
 
 def point_cloud(points: np.ndarray, stamp: Time, frame_id: str) -> PointCloud2:
-    """sensor_msgs/PointCloud2 of (N, 3) points (metres, frame ``frame_id``): fields
-    x, y, z float32 at offsets 0, 4, 8, point_step 12, height 1, width N,
-    little-endian, dense (no NaN)."""
+    """sensor_msgs/PointCloud2 of (N, 3) points (metres, frame ``frame_id``).
+
+    Its fields are x, y, z float32 at offsets 0, 4, 8, point_step 12, height 1, width N,
+    little-endian, dense (no NaN).
+    """
     data = np.ascontiguousarray(np.asarray(points).reshape(-1, 3), dtype='<f4')
     count = int(data.shape[0])
     return PointCloud2(header=Header(stamp=stamp, frame_id=frame_id), height=1, width=count,
@@ -140,8 +148,9 @@ def point_cloud(points: np.ndarray, stamp: Time, frame_id: str) -> PointCloud2:
 
 
 def cloud_points(cloud: PointCloud2) -> np.ndarray:
-    """(N, 3) float32 x, y, z of a PointCloud2 with float32 x, y and z fields (any
-    offsets and point step, either byte order).
+    """(N, 3) float32 x, y, z of a PointCloud2 with float32 x, y and z fields.
+
+    The fields may have any offsets and point step, in either byte order.
 
     Raises:
         MessageError: a missing or non-float32 x, y or z field, or too little data.

@@ -1,5 +1,7 @@
-"""A take at a glance: one PNG of one frame's silhouettes with the reprojected visual hull,
-the camera rig, the IMU quaternions and the take's facts (``mpi08 preview``).
+"""A take at a glance: one PNG of one frame (``mpi08 preview``).
+
+The PNG shows the frame's silhouettes with the reprojected visual hull, the camera rig,
+the IMU quaternions and the take's facts.
 
 No ROS: dataset, geometry and matplotlib's Agg canvas only (:mod:`.figure`).
 """

@@ -143,7 +143,7 @@ class _Box:
     h: float
 
     def rect(self) -> tuple[float, float, float, float]:
-        """matplotlib's (left, bottom, width, height) figure fractions."""
+        """The box as matplotlib's (left, bottom, width, height) figure fractions."""
         width, height = FIGURE_SIZE
         return (self.x / width, 1.0 - (self.y + self.h) / height, self.w / width,
                 self.h / height)
@@ -182,8 +182,9 @@ def _silhouette_boxes(count: int, aspect: float) -> list[_Box]:
 
 
 def _area_mean(mask: np.ndarray, factor: int) -> tuple[np.ndarray, int]:
-    """The mask averaged over ``factor`` x ``factor`` blocks (uint8; the last blocks
-    padded with background) and the factor.
+    """The mask averaged over ``factor`` x ``factor`` blocks (uint8), and the factor.
+
+    The last blocks are padded with background.
 
     Drawing a 1004-pixel mask in a 250-pixel panel: block means keep thin limbs as
     grey (plain subsampling could drop them) and leave matplotlib a sixteenth of
@@ -236,8 +237,10 @@ def _silhouette_panels(figure: Figure, boxes: list[_Box], take: Take, masks: dic
 
 
 def _frustum_edges(cam: PinholeCamera, depth: float) -> np.ndarray:
-    """(4, 3) world points (file unit) of the image corners at ``depth`` along the
-    optical axis (the corner pixels' outer edges, clockwise from top-left)."""
+    """(4, 3) world points (file unit) of the image corners at ``depth`` along the optical axis.
+
+    The corners are the corner pixels' outer edges, clockwise from top-left.
+    """
     pixels = np.array([[-0.5, -0.5, 1.0], [cam.width - 0.5, -0.5, 1.0],
                        [cam.width - 0.5, cam.height - 0.5, 1.0], [-0.5, cam.height - 0.5, 1.0]])
     rays = np.linalg.solve(cam.K, pixels.T).T * depth  # optical frame, z = depth
@@ -259,8 +262,11 @@ def _footprint(ax: Axes, points: np.ndarray, **style) -> None:
 
 @dataclass(frozen=True)
 class _Rig:
-    """The rig in metres in the ROS world: (V, 3) camera centres, optical-axis tips,
-    (V, 4, 3) frustum corners, the (M, 3) mesh and the (N, 3) hull's surface voxels."""
+    """The rig in metres in the ROS world.
+
+    It holds the (V, 3) camera centres, optical-axis tips, (V, 4, 3) frustum corners, the
+    (M, 3) mesh and the (N, 3) hull's surface voxels.
+    """
 
     views: list[int]
     centres: np.ndarray
@@ -297,8 +303,11 @@ class _Rig:
 
 
 def _rig_views(up_axis: str) -> tuple[tuple[int, int, int], tuple[str, str], tuple[bool, bool]]:
-    """(horizontal axis, plan's vertical axis, side's vertical axis), the titles of
-    plan and side, and whether their vertical axes point down the page."""
+    """The axes, titles and vertical directions of the plan and side views for ``up_axis``.
+
+    They are (horizontal axis, plan's vertical axis, side's vertical axis), the titles of
+    plan and side, and whether their vertical axes point down the page.
+    """
     if up_axis == 'z_up':
         return (0, 1, 2), ('rig from above (looking down -z)', 'rig from the side (from -y)'), \
             (False, False)
@@ -327,8 +336,10 @@ def _rig_width(rig: _Rig, up_axis: str, scale: float) -> float:
 
 
 def _rig_panels(figure: Figure, area: _Box, rig: _Rig, take: Take, hull: FrameHull) -> float:
-    """Plan over elevation at one scale, sharing the horizontal axis, in ``area``;
-    returns the lowest pixel row used."""
+    """Draw plan over elevation at one scale, sharing the horizontal axis, in ``area``.
+
+    It returns the lowest pixel row used.
+    """
     (a, b, c), titles, flips = _rig_views(take.world.up_axis)
     names = 'xyz'
     ranges = [rig.extent(axis) for axis in (a, b, c)]
@@ -546,8 +557,10 @@ def render_preview(take: Take, frame: int | None = None, *,
 
 
 def save_png(image: np.ndarray, path: Path | str, metadata: dict[str, str] | None = None) -> None:
-    """Write (H, W, 3) uint8 RGB pixels as a PNG (whatever the file name's suffix;
-    matplotlib writes RGBA, opaque), with ``metadata`` as its text chunks."""
+    """Write (H, W, 3) uint8 RGB pixels as a PNG, with ``metadata`` as its text chunks.
+
+    The file is a PNG whatever the file name's suffix; matplotlib writes RGBA, opaque.
+    """
     from matplotlib.image import imsave
 
     imsave(path, image, format='png', dpi=DPI, metadata=metadata)

@@ -105,9 +105,11 @@ class TakeOutcome:
 # --- provenance -------------------------------------------------------------------------
 
 def read_provenance(path: Path) -> dict[str, str] | None:
-    """The ``mpi08`` metadata record of a finished MCAP file (found through its summary
-    section), or None for a file that is not one: missing, unfinished, damaged or
-    written by something else."""
+    """The ``mpi08`` metadata record of a finished MCAP file, found through its summary section.
+
+    None for a file that is not one: missing, unfinished, damaged or written by something
+    else.
+    """
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
@@ -130,9 +132,10 @@ def _json(value: Any) -> Any:
 
 
 def is_up_to_date(job: BatchJob) -> bool:
-    """Whether ``job.out_path`` is what converting ``job`` would write: its provenance
-    names this writer, the same options and the same source files (role, name, size
-    and sha256; the files are hashed, a read of each).
+    """Whether ``job.out_path`` is what converting ``job`` would write.
+
+    It is when its provenance names this writer, the same options and the same source
+    files (role, name, size and sha256; the files are hashed, a read of each).
 
     Raises:
         DatasetError: the take's files cannot be found or read.
@@ -158,12 +161,13 @@ class ParentGone(Exception):
 
 def run_job(job: BatchJob, report: Callable[[str, Any], None],
             parent: int | None = None, stop: threading.Event | None = None) -> TakeOutcome:
-    """Skip or convert one take; ``report(kind, value)`` is called with ``warnings``
-    (list of str), ``frames`` (the frames to convert) and ``progress`` (frames done).
-    With ``parent`` (a process id), the conversion stops with :class:`ParentGone` at
-    the first frame after that process has died; once ``stop`` is set, with
-    :class:`~mpi08_ros.errors.Interrupted` at the next frame (nothing is left of the
-    output either way).
+    """Skip or convert one take.
+
+    ``report(kind, value)`` is called with ``warnings`` (list of str), ``frames`` (the
+    frames to convert) and ``progress`` (frames done). With ``parent`` (a process id), the
+    conversion stops with :class:`ParentGone` at the first frame after that process has
+    died; once ``stop`` is set, with :class:`~mpi08_ros.errors.Interrupted` at the next
+    frame (nothing is left of the output either way).
 
     Raises:
         Mpi08Error: the take cannot be read or its output written.
@@ -228,10 +232,12 @@ class _Worker:
 
 
 def _context() -> Any:
-    """The ``fork`` context, with the conversion code imported here first, so that a
-    worker costs a fork (copy-on-write), not an interpreter start and its imports
+    """The ``fork`` context, with the conversion code imported here first.
+
+    Then a worker costs a fork (copy-on-write), not an interpreter start and its imports
     (about 0.5 s of CPU), and runs nothing of ``__main__`` again. This process runs
-    no threads while it forks (the command's progress bar has no monitor thread)."""
+    no threads while it forks (the command's progress bar has no monitor thread).
+    """
     import importlib
 
     for module in _PRELOAD:
@@ -251,9 +257,11 @@ _STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 @contextmanager
 def _signals_blocked() -> Iterator[None]:
-    """SIGINT and SIGTERM held back while a worker is forked: the child starts with
-    them blocked and unblocks them once its own handlers are in place (no window in
-    which they raise elsewhere); here they are delivered on leaving."""
+    """SIGINT and SIGTERM held back while a worker is forked.
+
+    The child starts with them blocked and unblocks them once its own handlers are in
+    place (no window in which they raise elsewhere); here they are delivered on leaving.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -274,8 +282,10 @@ def _exit_reason(process: Any) -> str:
 
 
 def _stop(workers: Sequence[_Worker]) -> None:
-    """Abort every worker (SIGTERM, then SIGKILL after STOP_TIMEOUT) and remove the
-    temporary files they leave."""
+    """Abort every worker (SIGTERM, then SIGKILL after STOP_TIMEOUT).
+
+    The temporary files they leave are removed.
+    """
     for worker in workers:
         if worker.process.is_alive():
             worker.process.terminate()

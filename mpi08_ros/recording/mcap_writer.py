@@ -66,8 +66,11 @@ Fill = Callable[[memoryview], None]
 
 
 class _Chunk:
-    """A chunk being filled: a fixed-capacity buffer, its message index, the payloads
-    still to fill, and once packed its compressed bytes and CRC."""
+    """A chunk being filled.
+
+    It holds a fixed-capacity buffer, its message index, the payloads still to fill, and
+    once packed its compressed bytes and CRC.
+    """
 
     __slots__ = ('data', 'size', 'start', 'end', 'count', 'indexes', 'fills', 'lock',
                  'packed', 'crc', 'checked')
@@ -87,10 +90,12 @@ class _Chunk:
 
 
 def zstd_parameters(level: int):
-    """zstd parameters for a level; for the fast levels (<= 1) a 128 KB window and a
-    1024-entry hash table, which compress MPI08 masks (long zero runs, rows of
-    1004 bytes) to the same size as level 1's defaults about a third faster
-    (``make bench`` measures it)."""
+    """The zstd parameters for a level.
+
+    For the fast levels (<= 1), a 128 KB window and a 1024-entry hash table, which
+    compress MPI08 masks (long zero runs, rows of 1004 bytes) to the same size as level
+    1's defaults about a third faster (``make bench`` measures it).
+    """
     import zstandard
 
     if level > 1:
@@ -127,10 +132,12 @@ INDEX_MEMORY_BYTES = 256 << 10
 
 
 class _PackedRecords:
-    """Records kept serialised in a temporary file (in memory up to 256 KB): the chunk
-    index of a recording grows with its length (~280 bytes per chunk of 21 channels, ~2 KB
-    as ChunkIndex objects) and is needed only for the summary, so an hour of looped
-    playback does not hold it in memory."""
+    """Records kept serialised in a temporary file (in memory up to 256 KB).
+
+    The chunk index of a recording grows with its length (~280 bytes per chunk of 21
+    channels, ~2 KB as ChunkIndex objects) and is needed only for the summary, so an hour
+    of looped playback does not hold it in memory.
+    """
 
     __slots__ = ('file', 'count')
 
@@ -156,8 +163,11 @@ class _PackedRecords:
 
 
 def _message_index(channel_id: int, records: list[tuple[int, int]]) -> bytes:
-    """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once
-    (struct is faster than numpy for the few entries a channel has in a chunk)."""
+    """A MessageIndex record (what mcap.records.MessageIndex writes), packed at once.
+
+    It is packed with ``struct``, which is faster than numpy for the few entries a channel
+    has in a chunk.
+    """
     count = 2 * len(records)
     return _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * count, channel_id, 8 * count) + \
         struct.pack(f'<{count}Q', *[value for record in records for value in record])
@@ -274,8 +284,10 @@ class McapWriter:
             return _Chunk(bytearray(self._capacity))
 
     def _pack_chunk(self, chunk: _Chunk) -> tuple[bytes | memoryview, int]:
-        """(compressed records, CRC of the uncompressed records) of a chunk, its deferred
-        payloads filled first, each checksummed right after it is written."""
+        """(compressed records, CRC of the uncompressed records) of a chunk.
+
+        Its deferred payloads are filled first, each checksummed right after it is written.
+        """
         crc, checked = chunk.crc, chunk.checked
         with memoryview(chunk.data) as view:
             for offset, length, fill in chunk.fills:
@@ -294,10 +306,12 @@ class McapWriter:
             return self._compress(data), crc
 
     def _check(self, chunk: _Chunk) -> None:
-        """Extend the chunk's CRC over the messages completed since (every byte before
-        ``chunk.size``, unless a deferred payload is still to be filled): on the
-        caller's thread, while an image just filled in place is in this core's cache,
-        cheaper than a pass over the whole chunk when it is packed."""
+        """Extend the chunk's CRC over the messages completed since the last check.
+
+        They cover every byte before ``chunk.size``, unless a deferred payload is still to
+        be filled. It runs on the caller's thread, while an image just filled in place is
+        in this core's cache, cheaper than a pass over the whole chunk when it is packed.
+        """
         if self._chunk_crc and not chunk.fills and chunk.checked < chunk.size:
             with memoryview(chunk.data) as view:
                 chunk.crc = crc32(view[chunk.checked:chunk.size], chunk.crc)
@@ -308,7 +322,8 @@ class McapWriter:
 
         The writer thread waits in short steps: a KeyboardInterrupt raised in the caller
         right after its ``acquire`` (Python checks for signals after each call) leaves the
-        lock held for good, and ``close`` must still be able to stop this thread."""
+        lock held for good, and ``close`` must still be able to stop this thread.
+        """
         if wait:
             while not chunk.lock.acquire(timeout=0.05):
                 if self._closing:
@@ -383,23 +398,29 @@ class McapWriter:
 
     def reserve(self, channel_id: int, log_time: int, publish_time: int, length: int,
                 sequence: int = 0) -> memoryview:
-        """Add a message of ``length`` bytes and return its payload, to be filled in
-        place before the next call on this writer."""
+        """Add a message of ``length`` bytes and return its payload.
+
+        The payload is to be filled in place before the next call on this writer.
+        """
         position = self._allocate(channel_id, log_time, publish_time, length, sequence)
         return memoryview(self._chunk.data)[position:position + length]
 
     def defer(self, channel_id: int, log_time: int, publish_time: int, length: int,
               fill: Fill, sequence: int = 0) -> None:
-        """Add a message of ``length`` bytes whose payload ``fill(payload)`` writes when
-        the chunk is packed, on whichever thread packs it (so ``fill`` must be
-        thread-safe and must not call this writer)."""
+        """Add a message of ``length`` bytes whose payload ``fill(payload)`` writes later.
+
+        ``fill`` runs when the chunk is packed, on whichever thread packs it (so ``fill``
+        must be thread-safe and must not call this writer).
+        """
         position = self._allocate(channel_id, log_time, publish_time, length, sequence)
         self._chunk.fills.append((position, length, fill))
 
     def _allocate(self, channel_id: int, log_time: int, publish_time: int, length: int,
                   sequence: int) -> int:
-        """Append a message's record to the current chunk (a new one when it is full);
-        returns the payload's offset in the chunk buffer."""
+        """Append a message's record to the current chunk (a new one when it is full).
+
+        It returns the payload's offset in the chunk buffer.
+        """
         needed = _MESSAGE.size + length
         chunk = self._chunk
         self._check(chunk)  # the previous message is complete (reserve's contract)
@@ -522,8 +543,11 @@ class McapWriter:
             self._chunk_indexes.file.close()
 
     def close(self) -> None:
-        """Stop the background thread without writing a summary (after a failure or an
-        interruption): what is still queued is dropped, not written."""
+        """Stop the background thread without writing a summary.
+
+        This is for after a failure or an interruption: what is still queued is dropped,
+        not written.
+        """
         self._finished = True
         self._closing = True
         self._stop_thread()

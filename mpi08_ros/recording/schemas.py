@@ -36,8 +36,10 @@ VENDORED_PREFIX = Path(__file__).resolve().parent / 'vendored'
 
 
 def share_prefixes() -> list[Path]:
-    """Where interface packages are installed: ament prefixes, then sys.prefix, then
-    the files vendored here (used only where a package is not installed)."""
+    """Where interface packages are installed: ament prefixes, sys.prefix, then vendored files.
+
+    The files vendored here are used only where a package is not installed.
+    """
     prefixes = [Path(p) for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     prefixes.append(Path(sys.prefix))
     prefixes.append(VENDORED_PREFIX)
