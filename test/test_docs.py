@@ -43,3 +43,15 @@ def test_every_topic_of_a_stream_is_in_the_catalogue_with_its_type_and_role(take
         assert (entries[0].type_name, entries[0].role) == (topic.type_name, topic.role), topic
         used.add(entries[0].name)
     assert used == {e.name for e in CATALOGUE}  # nothing listed that a stream never has
+
+
+def test_the_docs_show_their_examples_as_the_files_are():
+    """An example shown in a page (``<!-- example: PATH -->`` before a code block) is the
+    file the tests run, character for character."""
+    shown = 0
+    for page in sorted((REPO / 'docs').glob('*.md')):
+        text = page.read_text()
+        for match in re.finditer(r'<!-- example: (\S+) -->\n```\w*\n(.*?)```', text, re.S):
+            assert match[2] == (REPO / match[1]).read_text(), (page.name, match[1])
+            shown += 1
+    assert shown >= 1

@@ -81,7 +81,9 @@ def flag_table(parser: argparse.ArgumentParser) -> str:
         else:
             names = f'`{action.metavar or action.dest}`'
         default = action.default
-        unset = default is None or default is False or default in ('', [], argparse.SUPPRESS)
+        switch = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+        unset = switch or default is None or default is False or \
+            default in ('', [], argparse.SUPPRESS)
         shown = '' if unset or not action.option_strings else f'`{describe_value(default)}`'
         lines.append(f'| {names} | {shown} | {_cell(action.help or "")} |')
     return '\n'.join(lines) + '\n'
