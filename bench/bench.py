@@ -247,6 +247,26 @@ def bench_live(take_dir: Path) -> tuple[list[str], list[Run]]:
     return rows, runs
 
 
+#: Node CPU goals at rate 1 (% of one core) by what is consumed (issue 17: lazy work).
+GOALS_LAZY = {'no subscriber': 2.0, 'one IMU-only subscriber': 4.0, 'one full subscriber': 25.0}
+
+
+def bench_lazy(take_dir: Path) -> list[str]:
+    """Section 7: node CPU at rate 1 by what its subscribers consume (a topic nobody reads
+    is neither decoded, serialised nor published)."""
+    rows = ['7. only what is consumed costs: node CPU at rate 1, 400 frames of 8 x 1004^2 '
+            '(figure, then goal)']
+    for label, topics in (('no subscriber', None), ('one IMU-only subscriber', ['imu']),
+                          ('one full subscriber', [])):
+        run = play(take_dir, rate=1.0, end_frame=399, topics=topics)
+        goal = GOALS_LAZY[label]
+        rows.append(f'  {label:<24} node CPU {run.cpu_percent():5.1f} %, {run.fps:.2f} fps, '
+                    f'lost {run.lost}  (goal: <= {goal:g} %: '
+                    f'{_mark(run.cpu_percent() <= goal)})')
+        rows += _cpu_rows(run)
+    return rows
+
+
 def bench_max_rate(take_dir: Path, runs: list[Run]) -> list[str]:
     """Section 4: the highest rate keeping p99 < 5 ms, and memory."""
     rows = [f'4. highest rate keeping lateness p99 < {GOAL_P99:g} ms and 0 lost (frames 0..199), '
@@ -278,11 +298,12 @@ def bench_max_rate(take_dir: Path, runs: list[Run]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> None:
     """``bench.py [SECTION ...]``: 1 (or decode) RLE decode, 2 (convert) offline convert,
-    3 and 4 (live) live playback, 5 (geometry) visual hull carving, 6 (batch) convert --all;
-    default all. Each section is printed when done."""
-    aliases = {'decode': '1', 'convert': '2', 'live': '3', 'geometry': '5', 'batch': '6'}
+    3 and 4 (live) live playback, 5 (geometry) visual hull carving, 6 (batch) convert --all,
+    7 (lazy) node CPU by what is consumed; default all. Each section is printed when done."""
+    aliases = {'decode': '1', 'convert': '2', 'live': '3', 'geometry': '5', 'batch': '6',
+               'lazy': '7'}
     sections = {aliases.get(name, name) for name in (sys.argv[1:] if argv is None else argv)}
-    sections = sections or {'1', '2', '3', '4', '5', '6'}
+    sections = sections or {'1', '2', '3', '4', '5', '6', '7'}
     began = time.monotonic()
     print('\n'.join(machine()), flush=True)
     take_400 = bench_take(400)
@@ -306,6 +327,8 @@ def main(argv: list[str] | None = None) -> None:
         from bench.bench_batch import bench_batch
 
         print('\n'.join(bench_batch()), flush=True)
+    if '7' in sections:
+        print('\n'.join(bench_lazy(take_400)), flush=True)
     print(f'(benchmark took {time.monotonic() - began:.0f} s)')
 
 

@@ -6,9 +6,9 @@
 
 The node gets ``config/playback.yaml`` (or ``params_file``) and then ``loop``, which
 overrides the file's ``loop``: it defaults to the value of ``rviz`` because RViz2 takes
-seconds to start and the demo take lasts two. The shipped views (``config/mpi08.rviz``,
+seconds to start and the demo take lasts two. The shipped layouts (``config/mpi08.rviz``,
 ``config/foxglove_layout.json``) assume the default namespace and the world frame
-``mpi08_world``: keep them when overriding parameters, or edit the views to match.
+``mpi08_world``: keep them when overriding parameters, or edit the layouts to match.
 """
 
 from launch.actions import DeclareLaunchArgument
@@ -49,13 +49,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument(
             'use_sim_time', default_value='false',
             description='RViz2 follows /clock (set publish_clock: true in the params file)'),
-        Node(
-            package='mpi08_ros',
-            executable='playback',
-            name='mpi08_playback',
-            parameters=[params_file, {'loop': loop}],
-            output='screen',
-            emulate_tty=True),
+        # RViz2 first: where rviz2 is not installed, launch fails on this action before the
+        # playback node was started, so no playback process is left behind.
         Node(
             package='rviz2',
             executable='rviz2',
@@ -64,4 +59,11 @@ def generate_launch_description() -> LaunchDescription:
             parameters=[{'use_sim_time': use_sim_time}],
             condition=IfCondition(rviz),
             output='screen'),
+        Node(
+            package='mpi08_ros',
+            executable='playback',
+            name='mpi08_playback',
+            parameters=[params_file, {'loop': loop}],
+            output='screen',
+            emulate_tty=True),
     ])

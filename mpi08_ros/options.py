@@ -186,8 +186,8 @@ START_FRAME = Option('start_frame', 'int', 0, 'first frame to play (0-based)', m
                      maximum=2**31 - 1)
 END_FRAME = Option('end_frame', 'int', -1, 'last frame to play, inclusive; -1 = the last',
                    minimum=-1, maximum=2**31 - 1)
-START_PAUSED = Option('start_paused', 'bool', False, 'start paused (resume or step with the '
-                      'services)')
+START_PAUSED = Option('start_paused', 'bool', False, 'start paused (resume, step, seek or '
+                      'burst with the services, the command topics or the keys)')
 PUBLISH_CLOCK = Option('publish_clock', 'bool', False, 'publish /clock with the dataset time')
 RECORD = Option('record', 'string', '', "write the published stream to this MCAP file "
                 "('' = off)")
@@ -197,11 +197,33 @@ RECORD_COMPRESSION = Option('record_compression', 'string', COMPRESSION.default,
                             'chunk compression of the recording', choices=COMPRESSION.choices)
 WAIT_FOR_SUBSCRIBERS = Option(
     'wait_for_subscribers', 'int', 0, 'hold the first frame until this many subscriptions '
-    'are matched, counted over all per-frame topics (a subscriber of N topics counts N); '
-    '0 = off', minimum=0, maximum=1_000_000)
+    'are matched, counted over all per-frame topics (a subscriber of N topics counts N), and '
+    'with pace_topic until a publisher of it is matched too; 0 = off', minimum=0,
+    maximum=1_000_000)
 WAIT_FOR_SUBSCRIBERS_TIMEOUT = Option('wait_for_subscribers_timeout', 'double', 30.0,
                                       'seconds to wait for them before starting anyway',
                                       minimum=0.0, maximum=86_400.0)
+
+DISABLE_KEYBOARD_CONTROLS = Option(
+    'disable_keyboard_controls', 'bool', False, 'no keys on a terminal (space pauses, arrows '
+    'step and change the rate, Home seeks to start_frame); keys are only read when stdin is the '
+    'terminal in the foreground')
+PROGRESS = Option('progress', 'bool', True, 'on a terminal, one status line on stderr, '
+                  'rewritten at most 4 times a second (never in logs that are not a terminal)')
+#: A ROS topic name (relative, absolute or private), as pace_topic takes it.
+TOPIC_NAME = r'(?:~/)?/?[A-Za-z][A-Za-z0-9_]*(?:/[A-Za-z][A-Za-z0-9_]*)*'
+PACE_TOPIC = Option('pace_topic', 'string', '', 'lock-step: publish frame f+1 only after a '
+                    'std_msgs/msg/Header with frame f\'s stamp arrives on this topic (a tracker '
+                    'echoes each frame\'s header when done), or after pace_timeout; rate stays '
+                    'the upper bound; empty = off', pattern=f'(?:{TOPIC_NAME})?')
+PACE_TIMEOUT = Option('pace_timeout', 'double', 5.0, 'seconds to wait for a frame\'s echo on '
+                      'pace_topic before going on (counted, warned once)', minimum=0.001,
+                      maximum=86_400.0)
+TOPICS = Option('topics', 'string_array', [], 'only the topics matching one of these glob '
+                'patterns over their names (e.g. mpi08/imu/*, mpi08/cam0[0-3]/*, /tf), as ros2 '
+                'bag play --topics; empty = all', metavar='PATTERN')
+EXCLUDE_TOPICS = Option('exclude_topics', 'string_array', [], 'none of the topics matching one '
+                        'of these glob patterns (applied after topics)', metavar='PATTERN')
 
 #: ``preview``: the frame to draw (None = the middle frame; checked against the take
 #: when it is open, so that a negative frame and one past the end are the same error).
@@ -240,7 +262,9 @@ STREAM_OPTIONS: tuple[Option, ...] = (FRAME_PREFIX, WORLD_FRAME, IMU_TF, QOS_DEP
 #: The node's own options, besides the take's and the stream's.
 PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, START_PAUSED,
                                         PUBLISH_CLOCK, RECORD, RECORD_COMPRESSION,
-                                        WAIT_FOR_SUBSCRIBERS, WAIT_FOR_SUBSCRIBERS_TIMEOUT)
+                                        WAIT_FOR_SUBSCRIBERS, WAIT_FOR_SUBSCRIBERS_TIMEOUT,
+                                        TOPICS, EXCLUDE_TOPICS, PACE_TOPIC, PACE_TIMEOUT,
+                                        DISABLE_KEYBOARD_CONTROLS, PROGRESS)
 #: Every ROS parameter of the playback node, in the order ``--help`` lists them.
 PLAYBACK_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS + STREAM_OPTIONS +
                                            PLAYBACK_OPTIONS)

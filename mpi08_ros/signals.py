@@ -1,6 +1,7 @@
-"""The process-wide stop flag and closed-pipe guards every command installs first, before any
-heavy import: stop on a flag, not an exception, and treat a closed stdout as the end of the
-reader, not as an error.
+"""The process-wide stop flag and closed-pipe guards every command installs first.
+
+They go in before any heavy import: stop on a flag, not an exception, and treat a closed
+stdout as the end of the reader, not as an error.
 
 * **Signals.** SIGINT and SIGTERM only set :data:`STOP` (and remember which came first).
   No ``KeyboardInterrupt`` is ever raised into arbitrary code -- inside numpy, a lock, the
@@ -52,9 +53,31 @@ def install() -> None:
             setattr(sys, name, ClosedPipeGuard(stream))
 
 
+def _raise(signum: int, frame: Any) -> None:
+    if not _received:
+        _received.append(signum)
+    STOP.set()
+    raise Interrupted(signum)
+
+
+def interrupt_at_once() -> None:
+    """For a command that writes nothing (``info``): from now on a stop signal raises
+    :class:`~mpi08_ros.errors.Interrupted` where the main thread is, so reading a large
+    database stops at once; there is nothing to clean up. A signal already received
+    (during the imports) raises it now."""
+    if threading.current_thread() is threading.main_thread():
+        for signum in STOP_SIGNALS:
+            signal.signal(signum, _raise)
+    checkpoint()
+
+
 def ignore_stop_signals() -> None:
-    """Once the work is over: a late SIGINT or SIGTERM must not kill the interpreter's
-    exit (Python restores the default handlers of its own ones while it finalises)."""
+    """Ignore SIGINT and SIGTERM once the work is over.
+
+    A late SIGINT or SIGTERM must not kill the interpreter's exit (Python restores the
+    default handlers of its own ones while it finalises). Only the main thread can set
+    the handlers; called from another thread, this does nothing.
+    """
     if threading.current_thread() is threading.main_thread():
         for signum in STOP_SIGNALS:
             signal.signal(signum, signal.SIG_IGN)
@@ -66,14 +89,20 @@ def stop_signal() -> int | None:
 
 
 def exit_code() -> int:
-    """The exit code of an interrupted command: 128 + the signal (130 for SIGINT, 143 for
-    SIGTERM), as a shell reports a process the signal ended."""
+    """The exit code of an interrupted command: 128 + the signal.
+
+    That is 130 for SIGINT and 143 for SIGTERM, as a shell reports a process the signal
+    ended.
+    """
     return 128 + (stop_signal() or signal.SIGINT)
 
 
 def checkpoint(*_: Any) -> None:
-    """Raise :class:`~mpi08_ros.errors.Interrupted` if a stop was asked for: called at frame
-    boundaries (it takes and ignores a progress callback's arguments)."""
+    """Raise :class:`~mpi08_ros.errors.Interrupted` if a stop was asked for.
+
+    It is called at frame boundaries (it takes and ignores a progress callback's
+    arguments).
+    """
     if STOP.is_set():
         raise Interrupted(stop_signal())
 

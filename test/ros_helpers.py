@@ -38,8 +38,10 @@ class NodeProcess:
     with its own domain."""
 
     def __init__(self, env: dict, tmp_path: Path, command: list[str] | None = None,
-                 **parameters) -> None:
+                 params_file: Path | None = None, **parameters) -> None:
         args = list(command or [MPI08, 'playback']) + ['--ros-args']
+        if params_file is not None:
+            args += ['--params-file', str(params_file)]
         for name, value in parameters.items():
             if isinstance(value, bool):
                 value = 'true' if value else 'false'

@@ -1,8 +1,8 @@
-"""The ready-made views: config/mpi08.rviz, config/foxglove_layout.json, launch/playback.launch.py.
+"""The ready-made layouts: config/mpi08.rviz, config/foxglove_layout.json, and the launch file.
 
-Every topic and frame the views name must be one of the stream the launch file plays (the
-demo take with config/playback.yaml), with the type and QoS the view subscribes with; the
-files must be installed where the README and the launch file look for them.
+Every topic and frame the layouts name must be one of the stream the launch file plays
+(the demo take with config/playback.yaml), with the type and QoS the layout subscribes
+with; the files must be installed where the docs and the launch file look for them.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ PACKAGE = 'mpi08_ros'
 NODE_NAME = 'mpi08_playback'
 PARAMETERS = {option.name: option for option in PLAYBACK_PARAMETERS}
 
-# --- the stream the views are made for ------------------------------------------------------
+# --- the stream the layouts are made for ------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def stream(demo_dir) -> Stream:
                   frozenset(frames), tuple(take.sensors.names), tuple(take.views))
 
 
-def test_the_stream_has_what_the_views_show(stream):
+def test_the_stream_has_what_the_layouts_show(stream):
     # Not a tautology: a changed playback.yaml or naming rule must fail here first.
     assert stream.views == (0, 1, 2, 3)
     assert stream.sensors == ('left_shin', 'right_shin', 'upper_back', 'left_hand', 'right_hand')
@@ -563,6 +563,9 @@ def test_launch_file_plays_the_params_file_and_rviz_only_on_request(loader, load
         assert viewer.arguments == ['-d', f'{SHARE}/config/mpi08.rviz']
         assert viewer.parameters == [{'use_sim_time': False}]
         assert len(summary.nodes) == 2
+        # RViz2 comes first: where rviz2 is missing, launch fails on it before the
+        # playback node exists, so no playback process outlives ros2 launch.
+        assert [node.package for node in summary.nodes] == ['rviz2', PACKAGE]
 
 
 def installed_data_files(monkeypatch) -> dict[str, set[str]]:
@@ -576,7 +579,7 @@ def installed_data_files(monkeypatch) -> dict[str, set[str]]:
     return {directory: set(files) for directory, files in captured['data_files']}
 
 
-def test_views_and_launch_file_are_installed_to_the_share_directory(monkeypatch):
+def test_layouts_and_launch_file_are_installed_to_the_share_directory(monkeypatch):
     data_files = installed_data_files(monkeypatch)
     assert {'config/playback.yaml', 'config/mpi08.rviz',
             'config/foxglove_layout.json'} <= data_files[f'share/{PACKAGE}/config']

@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 
+from mpi08_ros import signals
 from mpi08_ros.cli._common import (
     EXIT_ERROR,
     EXIT_OK,
@@ -138,6 +139,7 @@ def run_listing(args: argparse.Namespace, inventory) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Print the take's summary; list the takes at a root with several."""
+    signals.interrupt_at_once()  # info writes nothing: Ctrl-C may stop it anywhere
     from mpi08_ros.dataset import TakeListing, scan
 
     if not args.take and not args.silhouette_files:

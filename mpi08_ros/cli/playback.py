@@ -26,7 +26,12 @@ def parser() -> argparse.ArgumentParser:
         description='Play an MPI08 take as ROS 2 topics (IMU, camera_info, silhouettes, mesh) '
         'at its frame rate, like ros2 bag play.',
         epilog='parameters (--ros-args -p name:=value):\n' + parameter_table(PLAYBACK_PARAMETERS) +
-        '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)')
+        '\nservices: ~/pause ~/resume ~/toggle_paused ~/step (std_srvs/srv/Trigger)\n'
+        'command topics: ~/seek (std_msgs/msg/Int64: the frame to publish next), ~/burst '
+        '(std_msgs/msg/UInt32: while paused, N frames at once); state: ~/status '
+        '(std_msgs/msg/String, JSON, latched)\n'
+        'keys (stdin a terminal): SPACE pause/resume, RIGHT/LEFT next/previous frame, '
+        'UP/DOWN rate x1.1 / /1.1, HOME start_frame')
 
 
 def run(argv: list[str]) -> int:
@@ -37,7 +42,7 @@ def run(argv: list[str]) -> int:
 
     configure_fastdds()
     with ros_session(argv, NODE_NAME) as (stop, logger), \
-            created_node(lambda: PlaybackNode(stop=stop), logger) as node:
+            created_node(lambda: PlaybackNode(stop=stop, keyboard=True), logger) as node:
         if node is None:
             return EXIT_ERROR
         # Services and parameters are served by a thread that sleeps in rcl_wait until a

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Container
 from dataclasses import dataclass
 from typing import Any
 
@@ -235,29 +235,37 @@ class TakeStream:
         return [(topic, data if isinstance(data, bytes) else bytes(data)) for topic, data in out]
 
     def write_frame(self, index: int, loop_pass: int, write: Write, reserve: Reserve, *,
-                    defer: Defer | None = None) -> None:
-        """Emit frame ``index`` of pass ``loop_pass`` in order: small messages through
-        ``write(topic, bytes)``, each silhouette into the buffer ``reserve(topic,
-        length)`` returns (e.g. space in an MCAP chunk), so 1 MB masks are written once.
+                    defer: Defer | None = None, topics: Container[int] | None = None) -> None:
+        """Emit frame ``index`` of pass ``loop_pass`` in order.
 
-        With ``defer``, each silhouette is handed on as ``defer(topic, length, fill)``
-        instead: ``fill(buffer)`` decodes it into ``buffer`` when called, on any thread
-        (it reads only the immutable take and templates), so a writer can decode it
-        where it compresses it."""
+        Small messages go through ``write(topic, bytes)``, each silhouette into the buffer
+        ``reserve(topic, length)`` returns (e.g. space in an MCAP chunk), so 1 MB masks are
+        written once. With ``defer``, each silhouette is handed on as ``defer(topic,
+        length, fill)`` instead: ``fill(buffer)`` decodes it into ``buffer`` when called, on
+        any thread (it reads only the immutable take and templates), so a writer can
+        decode it where it compresses it. With ``topics`` (topic indices), only those
+        messages are made: a topic nobody reads costs nothing, its mask is not decoded.
+        """
         stamp_ns = self.stamp_ns(index, loop_pass)
         quaternions = self._quaternions[index].tolist()
         for imu, quaternion in zip(self._imus, quaternions):
+            if topics is not None and imu.topic not in topics:
+                continue
             imu.template.set_stamp(stamp_ns)
             imu.template.set('orientation', _QUATERNION, *quaternion)
             write(imu.topic, imu.template.to_bytes())
-        if self._imu_tf is not None and self._tf is not None:
+        if self._imu_tf is not None and self._tf is not None and (
+                topics is None or self._tf in topics):
             self._imu_tf.set_stamp(stamp_ns)
             for k, quaternion in enumerate(quaternions):
                 self._imu_tf.set(k, _QUATERNION, *quaternion, skip=_ROTATION_IN_TRANSFORM)
             write(self._tf, self._imu_tf.to_bytes())
         for view in self._views:
-            view.info.set_stamp(stamp_ns)
-            write(view.info_topic, view.info.to_bytes())
+            if topics is None or view.info_topic in topics:
+                view.info.set_stamp(stamp_ns)
+                write(view.info_topic, view.info.to_bytes())
+            if topics is not None and view.image_topic not in topics:
+                continue
             if defer is not None:
                 defer(view.image_topic, view.image.size, self._image_fill(view, index, stamp_ns))
                 continue

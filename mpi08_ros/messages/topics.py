@@ -8,6 +8,7 @@ this QoS and the recorder writes the same QoS into the MCAP file, so that
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 #: Per-frame data (reliable, keep last ``qos_depth``; images at most :data:`IMAGE_DEPTH`).
@@ -166,3 +167,34 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
                    'dataset time, just before each frame and 10 Hz while paused; with '
                    '`publish_clock`'),
 )
+
+
+def select_topics(names: Sequence[Sequence[str]], include: Sequence[str],
+                  exclude: Sequence[str]) -> list[bool]:
+    """Which topics a ``topics`` / ``exclude_topics`` selection keeps, as ``ros2 bag play
+    --topics / --exclude-topics`` do, with glob patterns (``fnmatch``: ``*`` also matches
+    ``/``).
+
+    Args:
+        names: per topic, the names it may be matched by (its relative name, and as the
+            node resolves it: ``mpi08/imu/left_shin`` and ``/mpi08/imu/left_shin``).
+        include: patterns; a topic is kept if one matches (empty: every topic).
+        exclude: patterns; a kept topic is dropped if one matches.
+
+    Raises:
+        OptionError: a pattern that matches no topic (names the option and the pattern).
+    """
+    from fnmatch import fnmatchcase
+
+    from mpi08_ros.options import EXCLUDE_TOPICS, TOPICS
+
+    def matches(pattern: str, aliases: Sequence[str]) -> bool:
+        return any(fnmatchcase(alias, pattern) for alias in aliases)
+
+    for option, patterns in ((TOPICS, include), (EXCLUDE_TOPICS, exclude)):
+        for pattern in patterns:
+            if not any(matches(pattern, aliases) for aliases in names):
+                raise option.error(f'{pattern!r} matches no topic of this stream (its topics: '
+                                   f'{", ".join(aliases[0] for aliases in names)})')
+    return [(not include or any(matches(p, aliases) for p in include)) and
+            not any(matches(p, aliases) for p in exclude) for aliases in names]

@@ -9,7 +9,7 @@ when finished; on failure the temporary file is removed.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,7 +66,8 @@ class TakeRecorder:
 
     Args:
         out_path: the final file name.
-        topics: the channels, in the stream's topic order (index = topic index).
+        topics: the channels, in the stream's topic order (index = topic index); None for
+            a topic that is not recorded (a playback's ``topics`` selection left it out).
         metadata: the ``mpi08`` provenance record.
         attachments: (name, bytes) files to attach.
         attachment_time: log time (ns) of the attachments.
@@ -78,7 +79,7 @@ class TakeRecorder:
         OutputError: the path is refused or cannot be written (nothing is left behind).
     """
 
-    def __init__(self, out_path: Path | str, topics: list[RecordedTopic], *,
+    def __init__(self, out_path: Path | str, topics: Sequence[RecordedTopic | None], *,
                  metadata: dict[str, str], attachments: Iterable[tuple[str, bytes]] = (),
                  attachment_time: int = 0, compression: str = 'zstd', chunk_crc: bool = True,
                  zstd_level: int = 1, chunk_size: int = 4 << 20,
@@ -98,8 +99,11 @@ class TakeRecorder:
             self._writer.start('ros2', f'mpi08_ros {__version__}; mcap-python '
                                f'{getattr(mcap, "__version__", "")}'.strip())
             schema_ids: dict[str, int] = {}
-            self._channels = []
+            self._channels: list[int | None] = []
             for topic in topics:
+                if topic is None:
+                    self._channels.append(None)
+                    continue
                 if topic.type_name not in schema_ids:
                     schema_ids[topic.type_name] = self._writer.add_schema(
                         topic.type_name, 'ros2msg',
@@ -116,23 +120,31 @@ class TakeRecorder:
             raise
 
     def write(self, topic_index: int, data, log_time: int, publish_time: int | None = None) -> None:
-        """Record one serialised message of topic ``topic_index``."""
-        self._writer.add_message(self._channels[topic_index], log_time,
-                                 log_time if publish_time is None else publish_time, data)
+        """Record one serialised message of topic ``topic_index`` (not recorded: ignored)."""
+        channel = self._channels[topic_index]
+        if channel is not None:
+            self._writer.add_message(channel, log_time,
+                                     log_time if publish_time is None else publish_time, data)
 
     def reserve(self, topic_index: int, length: int, log_time: int,
                 publish_time: int | None = None) -> memoryview:
         """Record a message of ``length`` bytes, filled in place by the caller
         (before the next call on this recorder)."""
-        return self._writer.reserve(self._channels[topic_index], log_time,
+        return self._writer.reserve(self._channel(topic_index), log_time,
                                     log_time if publish_time is None else publish_time, length)
 
     def defer(self, topic_index: int, length: int, log_time: int, fill,
               publish_time: int | None = None) -> None:
         """Record a message of ``length`` bytes that ``fill(buffer)`` writes when its
         chunk is packed, possibly on the writer's thread (see :meth:`McapWriter.defer`)."""
-        self._writer.defer(self._channels[topic_index], log_time,
+        self._writer.defer(self._channel(topic_index), log_time,
                            log_time if publish_time is None else publish_time, length, fill)
+
+    def _channel(self, topic_index: int) -> int:
+        channel = self._channels[topic_index]
+        if channel is None:  # reserve and defer are for topics that are recorded
+            raise ValueError(f'topic {topic_index} is not recorded')
+        return channel
 
     @property
     def message_count(self) -> int:
@@ -146,7 +158,8 @@ class TakeRecorder:
             start, end = self._writer.time_range
             records = [TopicRecord(t.name, t.type_name, t.qos, schemas.type_hash(t.type_name),
                                    counts.get(channel, 0))
-                       for t, channel in zip(self.topics, self._channels)]
+                       for t, channel in zip(self.topics, self._channels)
+                       if t is not None and channel is not None]
             self._writer.add_metadata('rosbag2', {'serialized_metadata': bag_metadata_yaml(
                 records, start_ns=start, end_ns=end, message_count=self._writer.message_count,
                 file_name=self.out_path.name)})

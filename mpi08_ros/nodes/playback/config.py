@@ -12,10 +12,14 @@ from pathlib import Path
 from typing import Any
 
 from mpi08_ros.options import (
+    DISABLE_KEYBOARD_CONTROLS,
     END_FRAME,
     LOOP,
+    PACE_TIMEOUT,
+    PACE_TOPIC,
     PLAYBACK_OPTIONS,
     PLAYBACK_PARAMETERS,
+    PROGRESS,
     PUBLISH_CLOCK,
     RATE,
     RECORD,
@@ -56,6 +60,12 @@ class PlaybackConfig:
     record_compression: str = RECORD_COMPRESSION.default
     wait_for_subscribers: int = WAIT_FOR_SUBSCRIBERS.default
     wait_for_subscribers_timeout: float = WAIT_FOR_SUBSCRIBERS_TIMEOUT.default
+    topics: tuple[str, ...] = ()
+    exclude_topics: tuple[str, ...] = ()
+    pace_topic: str = PACE_TOPIC.default
+    pace_timeout: float = PACE_TIMEOUT.default
+    disable_keyboard_controls: bool = DISABLE_KEYBOARD_CONTROLS.default
+    progress: bool = PROGRESS.default
 
 
 def config_from_values(values: Mapping[str, Any]) -> PlaybackConfig:
@@ -96,5 +106,5 @@ def config_values(config: PlaybackConfig) -> dict[str, Any]:
     for item in fields(config.stream):
         values[item.name] = getattr(config.stream, item.name)
     for option in PLAYBACK_OPTIONS:
-        values[option.name] = getattr(config, option.name)
+        values[option.name] = _parameter_value(getattr(config, option.name))
     return values

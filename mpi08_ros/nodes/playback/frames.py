@@ -30,14 +30,17 @@ class DecodedFrame:
         messages: (topic index, CDR bytes) in publish order; images are bytearrays
             owned by the frame, valid until it is released.
         log_time: when publishing began (ns, the node's clock): the recording's log time.
+        topics: the topic indices it holds messages of (a frame decoded for its readers
+            holds only the topics that had one).
     """
 
-    __slots__ = ('item', 'messages', 'log_time', '_buffers', '_users')
+    __slots__ = ('item', 'messages', 'log_time', 'topics', '_buffers', '_users')
 
     def __init__(self) -> None:
         self.item = PlayItem(0, 0, 0)
         self.messages: list[Message] = []
         self.log_time = 0
+        self.topics: set[int] = set()
         self._buffers: dict[int, bytearray] = {}
         self._users = 0
 
@@ -65,11 +68,12 @@ class FramePool:
         with self._available:
             return self._created - len(self._free)
 
-    def decode(self, item: PlayItem, users: int = 1,
-               stop: threading.Event | None = None) -> DecodedFrame | None:
+    def decode(self, item: PlayItem, users: int = 1, stop: threading.Event | None = None,
+               topics: set[int] | None = None) -> DecodedFrame | None:
         """Frame ``item`` decoded into a free frame, held by ``users`` (each calls
         :meth:`release`); waits while all ``capacity`` frames are in use. None if
-        ``stop`` was set while waiting.
+        ``stop`` was set while waiting. With ``topics``, only those topics' messages are
+        made (the others cost nothing; :meth:`complete` adds one later).
 
         Raises:
             DatasetError: the frame cannot be decoded.
@@ -78,12 +82,26 @@ class FramePool:
         if frame is None:
             return None
         try:
-            self._fill(frame, item)
+            frame.item = item
+            frame.messages = []
+            frame.topics = set()
+            self._fill(frame, topics)
         except BaseException:
             self.discard(frame)
             raise
         frame._users = users
         return frame
+
+    def complete(self, frame: DecodedFrame, topics: set[int]) -> None:
+        """Add the messages of ``topics`` that ``frame`` lacks (a reader came after it was
+        decoded), after the ones it has.
+
+        Raises:
+            DatasetError: the frame cannot be decoded.
+        """
+        missing = topics - frame.topics
+        if missing:
+            self._fill(frame, missing, clock=False)
 
     def release(self, frame: DecodedFrame) -> None:
         """One user is done with ``frame`` (published it, or recorded it)."""
@@ -111,22 +129,27 @@ class FramePool:
             self._created += 1
         return DecodedFrame()
 
-    def _fill(self, frame: DecodedFrame, item: PlayItem) -> None:
-        frame.item = item
-        messages: list[Message] = []
+    def _fill(self, frame: DecodedFrame, topics: set[int] | None, clock: bool = True) -> None:
+        item = frame.item
+        messages = frame.messages
         buffers = frame._buffers
         stream = self.stream
-        if stream.clock_topic is not None:
+        if clock and stream.clock_topic is not None and (
+                topics is None or stream.clock_topic in topics):
             messages.append((stream.clock_topic, stream.clock_message(
                 stream.stamp_ns(item.index, item.loop_pass))))
+            frame.topics.add(stream.clock_topic)
+
+        def write(topic: int, data: bytes) -> None:
+            messages.append((topic, data))
+            frame.topics.add(topic)
 
         def reserve(topic: int, length: int) -> memoryview:
             buffer = buffers.get(topic)
             if buffer is None or len(buffer) != length:
                 buffer = buffers[topic] = bytearray(length)
             messages.append((topic, buffer))
+            frame.topics.add(topic)
             return memoryview(buffer)
 
-        stream.write_frame(item.index, item.loop_pass,
-                           lambda topic, data: messages.append((topic, data)), reserve)
-        frame.messages = messages
+        stream.write_frame(item.index, item.loop_pass, write, reserve, topics=topics)

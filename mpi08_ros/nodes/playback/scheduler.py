@@ -1,4 +1,4 @@
-"""When is each frame due: a pure playback clock with pause, resume, step and rate.
+"""When is each frame due: a pure playback clock with pause, resume, step, seek and rate.
 
 The scheduler runs a *dataset clock*: while playing, dataset time advances at
 ``rate`` x wall (monotonic) time; pausing stops it, resuming restarts it where it
@@ -30,11 +30,12 @@ class PlayItem:
     loop_pass: int
 
 
-def play_order(start: int, end: int, loop: bool) -> Iterator[PlayItem]:
+def play_order(start: int, end: int, loop: bool, first: int = 0) -> Iterator[PlayItem]:
     """The frames of the inclusive range ``start..end`` in the order they are played:
-    once, or (``loop``) pass after pass without end."""
+    once, or (``loop``) pass after pass without end, from position ``first`` on (the
+    ``count`` of the first item; after a seek it is not 0)."""
     per_pass = end - start + 1
-    count = 0
+    count = first
     while loop or count < per_pass:
         yield PlayItem(count, start + count % per_pass, count // per_pass)
         count += 1
@@ -71,8 +72,8 @@ class Scheduler:
         self._anchor_data = 0.0  # dataset seconds at the anchor
 
     def play_order(self) -> Iterator[PlayItem]:
-        """The sequence of frames this scheduler plays (see :func:`play_order`)."""
-        return play_order(self.start, self.end, self.loop)
+        """The frames this scheduler plays from its position on (see :func:`play_order`)."""
+        return play_order(self.start, self.end, self.loop, self.played)
 
     @property
     def frames_per_pass(self) -> int:
@@ -136,6 +137,20 @@ class Scheduler:
         self._anchor_data = max(self._anchor_data, self.played / self.fps)
         self._anchor_wall = now
         return True
+
+    def seek(self, index: int, now: float) -> None:
+        """Make frame ``index`` (in the take, inside ``start..end``) the next one, in the
+        current loop pass (so its stamp follows the stamp rule of that pass), due at
+        ``now`` when playing.
+
+        Raises:
+            ValueError: ``index`` outside ``start..end``.
+        """
+        if not self.start <= index <= self.end:
+            raise ValueError(f'frame {index} is outside {self.start}..{self.end}')
+        loop_pass = self.loop_pass if self.loop else 0  # a finished single pass: pass 0 again
+        self.played = loop_pass * self.frames_per_pass + index - self.start
+        self.restart_clock(now)
 
     def restart_clock(self, now: float) -> None:
         """Make the next frame due at ``now`` (e.g. once playback actually begins)."""

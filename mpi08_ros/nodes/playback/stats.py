@@ -35,7 +35,7 @@ def _bin_value(index: int) -> float:
 class _Window:
     """Frames and playing time between two points (a whole run, or one loop pass)."""
 
-    __slots__ = ('frames', 'intervals', 'seconds', 'late', 'maximum')
+    __slots__ = ('frames', 'intervals', 'seconds', 'late', 'maximum', 'target_frames')
 
     def __init__(self) -> None:
         self.frames = 0
@@ -43,6 +43,7 @@ class _Window:
         self.seconds = 0.0
         self.late = 0
         self.maximum = 0.0
+        self.target_frames = 0.0  # sum over playing intervals of target fps x seconds
 
     def fps(self) -> float:
         return self.intervals / self.seconds if self.seconds > 0 else 0.0
@@ -54,22 +55,32 @@ class PlaybackStats:
 
     Args:
         late_threshold: frames later than this (seconds) count as late.
+        target_fps: the frame rate asked for at the start (what the summary says before
+            any frame was played).
     """
 
-    def __init__(self, late_threshold: float) -> None:
+    def __init__(self, late_threshold: float, target_fps: float = 0.0) -> None:
         self.late_threshold = late_threshold
         self._counts = np.zeros(_BINS, np.int64)
         self._all = _Window()
         self._pass = _Window()
         self._pass_lateness: list[float] = []
         self._previous: float | None = None
+        self._last_target = target_fps
+        #: Frames whose publication waited for the tracker's echo (lock-step), and waits
+        #: that ended by ``pace_timeout``.
+        self.paced = 0
+        self.pace_timeouts = 0
 
-    def record(self, deadline: float, began: float, *, continuous: bool = True) -> None:
+    def record(self, deadline: float, began: float, *, continuous: bool = True,
+               target_fps: float = 0.0) -> None:
         """One frame published; ``began`` and ``deadline`` on the same monotonic clock.
 
         ``continuous``: the frame followed the previous one on schedule (no pause or
-        step in between), so the gap between them was spent playing.
+        step in between), so the gap between them was spent playing. ``target_fps``: the
+        frame rate asked for then (fps x rate), averaged over playing time in the summary.
         """
+        self._last_target = target_fps or self._last_target
         lateness = max(began - deadline, 0.0)
         self._counts[_bin(lateness)] += 1
         self._pass_lateness.append(lateness)
@@ -81,6 +92,7 @@ class PlaybackStats:
             if continuous and self._previous is not None:
                 window.seconds += began - self._previous
                 window.intervals += 1
+                window.target_frames += target_fps * (began - self._previous)
         self._previous = began
 
     @property
@@ -102,6 +114,13 @@ class PlaybackStats:
         """Frames per second while playing (pauses excluded)."""
         return self._all.fps()
 
+    def target_fps(self) -> float:
+        """The frame rate asked for, averaged over playing time (it follows rate changes);
+        the last target before any playing interval."""
+        window = self._all
+        return window.target_frames / window.seconds if window.seconds > 0 else \
+            self._last_target
+
     def percentile_ms(self, q: float) -> float:
         """A lateness percentile in milliseconds (to within 1 %; q = 100: the maximum)."""
         if not self._all.frames:
@@ -112,13 +131,18 @@ class PlaybackStats:
         index = int(np.searchsorted(np.cumsum(self._counts), math.floor(rank) + 1))
         return min(_bin_value(index), self._all.maximum) * 1e3
 
-    def summary(self, target_fps: float) -> str:
-        """The one-line summary logged at the end."""
-        return (f'played {self.frames} frames: {self.achieved_fps():.2f} fps achieved (target '
-                f'{target_fps:.2f}), lateness p50 {self.percentile_ms(50):.2f} ms, p99 '
+    def summary(self, pace_topic: str = '') -> str:
+        """The one-line summary logged at the end (with ``pace_topic``: how many frames
+        waited for the tracker, and how many waits timed out)."""
+        line = (f'played {self.frames} frames: {self.achieved_fps():.2f} fps achieved (target '
+                f'{self.target_fps():.2f}), lateness p50 {self.percentile_ms(50):.2f} ms, p99 '
                 f'{self.percentile_ms(99):.2f} ms, max {self.percentile_ms(100):.2f} ms, '
                 f'{self.late_frames} frames late by more than '
                 f'{self.late_threshold * 1e3:.1f} ms')
+        if pace_topic:
+            line += (f'; {self.paced} frames paced by {pace_topic}, {self.pace_timeouts} '
+                     f'timeouts')
+        return line
 
     def end_pass(self, loop_pass: int) -> str:
         """The line of a finished loop pass (its own frames, exact percentiles); the

@@ -66,7 +66,7 @@ from mpi08_ros.options import (
     WAIT_FOR_SUBSCRIBERS_TIMEOUT,
     check_fields,
 )
-from mpi08_ros.ros.parameters import declare_options
+from mpi08_ros.ros.parameters import declare_options, unknown_overrides
 from mpi08_ros.ros.qos import qos_profile
 from mpi08_ros.ros.sync import ExactTimeSync, Newest, Synced
 
@@ -199,6 +199,8 @@ class VisualHullNode(Node):
             self, VISUAL_HULL_PARAMETERS,
             {option.name: getattr(defaults, option.name) for option in
              VISUAL_HULL_PARAMETERS}))
+        for unknown in unknown_overrides(self, VISUAL_HULL_PARAMETERS):
+            self.get_logger().warning(unknown)
         self._stop = stop or threading.Event()
         self.done = threading.Event()
         self.exit_code = 0
