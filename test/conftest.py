@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, settings
 from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
 
 from domains import next_domain_id
+from shm import clean_stale_fastdds_files
 
 settings.register_profile('default', max_examples=150, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
@@ -78,10 +79,18 @@ def find(root: Path, pattern: str) -> Path:
     return matches[0]
 
 
+@pytest.fixture(scope='session', autouse=True)
+def no_stale_shared_memory():
+    """No Fast DDS shared-memory file of a dead process is left to hang this run (see
+    test/shm.py)."""
+    clean_stale_fastdds_files()
+
+
 @pytest.fixture
 def ros_env():
     """Environment for this test's ROS processes: its own domain id, localhost only,
     so that tests (and parallel runs) never hear each other."""
+    clean_stale_fastdds_files()  # what a process killed by an earlier test left behind
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(next_domain_id())
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

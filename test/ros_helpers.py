@@ -26,6 +26,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from std_srvs.srv import Trigger
 
+from shm import clean_stale_fastdds_files
+
 BIN = Path(sys.executable).parent
 #: The one command: ``mpi08 <verb> ...``.
 MPI08 = str(BIN / 'mpi08')
@@ -95,6 +97,7 @@ class Graph:
     """A private rclpy context on one domain, with an executor spinning in a thread."""
 
     def __init__(self, domain_id: int, args: list[str] | None = None) -> None:
+        clean_stale_fastdds_files()  # see test/shm.py
         self.context = Context()
         rclpy.init(args=args, context=self.context, domain_id=domain_id)
         self.executor = SingleThreadedExecutor(context=self.context)
