@@ -32,15 +32,8 @@ sys.path.insert(0, str(ROOT))
 
 from bench.take import bench_take  # noqa: E402
 from mpi08_ros import open_take  # noqa: E402
-from mpi08_ros.geometry import (  # noqa: E402
-    carve,
-    default_grid,
-    reproject,
-    silhouette_iou,
-    take_cameras,
-    take_consistency,
-    take_rle_order,
-)
+from mpi08_ros.dataset import take_cameras, take_consistency, take_rle_order  # noqa: E402
+from mpi08_ros.geometry import carve, default_grid, reproject, silhouette_iou  # noqa: E402
 from mpi08_ros.geometry.hull import Hull  # noqa: E402
 
 FRAMES = 24          # distinct poses, spread over the 160-frame motion period

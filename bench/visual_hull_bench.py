@@ -36,8 +36,9 @@ sys.path.insert(0, str(ROOT))
 
 from bench.take import CACHE, bench_take  # noqa: E402
 from mpi08_ros import open_take  # noqa: E402
+from mpi08_ros.dataset import take_cameras  # noqa: E402
 from mpi08_ros.demo.synthetic import DemoOptions, write_demo_take  # noqa: E402
-from mpi08_ros.geometry import carve, default_grid, take_cameras  # noqa: E402
+from mpi08_ros.geometry import carve, default_grid  # noqa: E402
 
 BIN = Path(sys.executable).parent
 #: The one command: ``mpi08 <verb> ...``.

@@ -61,10 +61,12 @@ def _raise(signum: int, frame: Any) -> None:
 
 
 def interrupt_at_once() -> None:
-    """For a command that writes nothing (``info``): from now on a stop signal raises
-    :class:`~mpi08_ros.errors.Interrupted` where the main thread is, so reading a large
-    database stops at once; there is nothing to clean up. A signal already received
-    (during the imports) raises it now."""
+    """Make a stop signal raise at once, for a command that writes nothing (``info``).
+
+    From now on a stop signal raises :class:`~mpi08_ros.errors.Interrupted` where the
+    main thread is, so reading a large database stops at once; there is nothing to clean
+    up. A signal already received (during the imports) raises it now.
+    """
     if threading.current_thread() is threading.main_thread():
         for signum in STOP_SIGNALS:
             signal.signal(signum, _raise)

@@ -1,5 +1,4 @@
-"""``visual_hull``: carve each frame's visual hull from a playing stream, publish it
-as a point cloud.
+"""``visual_hull``: carve each frame's visual hull from a playing stream, publish a point cloud.
 
 Usage: ``visual_hull [--ros-args -p voxel_size:=0.02 -p views:=[0,1,2,3] ...]`` or
 ``ros2 run mpi08_ros visual_hull --ros-args ...``. Runs until Ctrl-C / SIGTERM, then

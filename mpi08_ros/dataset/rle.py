@@ -21,7 +21,7 @@ import numpy as np
 
 from mpi08_ros.options import RLE_LAYOUTS, RLE_ORDERS
 
-try:  # our C decoder (optional, built by setup.py): 3x faster than numpy's path
+try:  # our C decoder (optional, built by setup.py): faster than numpy's path (bench/README.md)
     from mpi08_ros.dataset import _rlefill
 except ImportError:  # pragma: no cover - a pure-Python install decodes with numpy
     _rlefill = None  # type: ignore[assignment]
@@ -260,9 +260,9 @@ def decode(stream: np.ndarray, layout: str, height: int, width: int,
     """Decode one frame's RLE stream into a row-major H x W uint8 mask.
 
     Layouts A and B of a stream that fits the image are decoded by the C extension
-    where it is built (clear the mask, write the person's pixels; about 3x faster than
-    numpy's np.repeat and transpose for column-major runs), else by numpy
-    (:func:`fill_mask`); the pixels are the same.
+    where it is built (clear the mask, write the person's pixels; much faster than
+    numpy's np.repeat and transpose for column-major runs, figures in bench/README.md),
+    else by numpy (:func:`fill_mask`); the pixels are the same.
     """
     if out is None:
         out = np.empty((height, width), dtype=np.uint8)

@@ -11,17 +11,16 @@ the same check with the silhouettes decoded column- and row-major and picks the
 clearly better order. Both work on plain arrays and callables; the ``take_*``
 functions are duck-typed conveniences over a :class:`mpi08_ros.dataset.Take`.
 
-Thresholds, from measurements on the synthetic takes (3-8 views, 120 x 120 to
-1004 x 1004, 2 cm voxels): a consistent take reaches per-view IoU 0.89-1.0 and
-coverage (the fraction of the silhouette the hull explains) 0.96-1.0. A wrong
-pixel order scrambles non-square silhouettes (IoU 0.06-0.46) and a wrong length
-unit leaves no hull at all: both fall below :data:`IOU_WARN` (0.5). Two errors
-stay above it: a wrong order on square images only transposes the silhouettes,
-and a ring of cameras sees a transposed upright person nearly consistently
-(IoU 0.63-0.79); two swapped cameras show the person from other sides (IoU
-0.63-0.82). The first is caught by comparing with the other order, the second
-by coverage (0.66-0.83, below :data:`COVERAGE_WARN`). These figures come from
-clean synthetic silhouettes; real ones will score lower.
+Thresholds, set from measurements on the synthetic takes (the figures are in
+bench/README.md): a consistent take reaches a high per-view IoU and a coverage (the
+fraction of the silhouette the hull explains) near 1. A wrong pixel order scrambles
+non-square silhouettes and a wrong length unit leaves no hull at all: both fall below
+:data:`IOU_WARN`. Two errors stay above it: a wrong order on square images only
+transposes the silhouettes, and a ring of cameras sees a transposed upright person
+nearly consistently; two swapped cameras show the person from other sides. The first
+is caught by comparing with the other order, the second by coverage (below
+:data:`COVERAGE_WARN`). The measurements come from clean synthetic silhouettes; real
+ones will score lower.
 """
 
 from __future__ import annotations
@@ -53,10 +52,9 @@ from mpi08_ros.geometry.projection import PinholeCamera, project
 #: A view whose mean IoU is below this is reported as inconsistent.
 IOU_WARN = 0.5
 #: A view whose silhouettes the hull covers less than this (mean) is reported.
-#: Consistent views are covered 0.96-1.0 whatever the voxel size (measured on
-#: the synthetic takes, 2-8 views, 120 x 120 to 1004 x 1004, 2 and 4 cm voxels),
-#: since the hull's voxel centres project into every silhouette; a swapped
-#: calibration measured 0.66-0.83, which IoU (0.63-0.82) would not flag.
+#: Consistent views are covered nearly fully whatever the voxel size, since the
+#: hull's voxel centres project into every silhouette; a swapped calibration is
+#: covered clearly less, which IoU would not flag (figures: bench/README.md).
 COVERAGE_WARN = 0.9
 #: A view where less than this fraction of the rest-pose mesh projects into the
 #: image is reported.
@@ -346,8 +344,8 @@ def check_consistency(cameras: Mapping[int, PinholeCamera], masks: MaskSource,
             pixel order; if they agree clearly better (the rule of
             :func:`decide_rle_order`), that is a warning. Needed for square
             images: there a wrong order transposes the silhouettes, and a ring
-            of cameras sees transposed upright people nearly consistently (IoU
-            0.6-0.8 measured), above :data:`IOU_WARN`.
+            of cameras sees transposed upright people nearly consistently, above
+            :data:`IOU_WARN` (figures: bench/README.md).
         voxel_size_m: fine voxel edge, metres.
         step: IoU sampling step, pixels (see :func:`.hull.silhouette_iou`).
         box_scale: carving box half edge per mesh extent.

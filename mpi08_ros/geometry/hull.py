@@ -16,8 +16,9 @@ to 4 x 4 blocks. The test is conservative: no fine voxel that would be kept is
 ever dropped. Survivors are split into the next level; the fine level applies
 the exact centre test. Views are applied one by one to the survivors only
 (early elimination). The result is identical to a dense carve of the fine grid
-(the tests check it) at a small fraction of the cost: on the 8-view 1004 x 1004
-benchmark take, ~12 k coarse and ~20 k finer tests instead of 6.2 M.
+(the tests check it) at a small fraction of the cost: a person's frame needs tens of
+thousands of voxel tests where the dense carve makes millions (figures:
+bench/README.md).
 
 Every allocation is bounded before it is made: the fine grid's voxel count
 (the dense equivalent) is capped by ``max_voxels`` when the grid is planned, the
@@ -602,8 +603,8 @@ def silhouette_iou(hull: Hull, masks: Sequence[np.ndarray], cameras: Sequence[Pi
 
     Both are compared at the same sample pixels (every ``step``-th row and
     column, see :func:`reproject`). At ``step`` 4 on 1004 x 1004 masks this is
-    within 0.01 of the full-resolution figure (measured on the 8-view benchmark
-    take: see ``bench/geometry_bench.py``) at a sixteenth of the pixels.
+    close to the full-resolution figure (``bench/geometry_bench.py`` measures the
+    difference: bench/README.md) at a sixteenth of the pixels.
 
     Returns:
         (V,) float64 in [0, 1]; NaN where both are empty.

@@ -188,7 +188,8 @@ def _area_mean(mask: np.ndarray, factor: int) -> tuple[np.ndarray, int]:
 
     Drawing a 1004-pixel mask in a 250-pixel panel: block means keep thin limbs as
     grey (plain subsampling could drop them) and leave matplotlib a sixteenth of
-    the pixels to colour and resample (0.1 s less per view).
+    the pixels to colour and resample, which saves time on every view (figure:
+    bench/README.md).
     """
     if factor <= 1:
         return mask, 1

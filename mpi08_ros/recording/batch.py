@@ -2,7 +2,7 @@
 
 Each take is converted by :func:`~mpi08_ros.recording.convert.convert_take` in a
 process of its own that exits when the take is done, so a worker's memory is one
-take's (the conversion's peak, about 130 MB for MPI08's takes) and nothing
+take's (the conversion's peak; figures in bench/README.md) and nothing
 accumulates over a database. Workers are forked from this process after it has
 imported the conversion code, so a take costs a fork, not an interpreter start
 (and nothing of ``__main__`` runs again). A take whose output exists and whose
@@ -235,8 +235,9 @@ def _context() -> Any:
     """The ``fork`` context, with the conversion code imported here first.
 
     Then a worker costs a fork (copy-on-write), not an interpreter start and its imports
-    (about 0.5 s of CPU), and runs nothing of ``__main__`` again. This process runs
-    no threads while it forks (the command's progress bar has no monitor thread).
+    (a fixed cost per take otherwise: bench/README.md), and runs nothing of ``__main__``
+    again. This process runs no threads while it forks (the command's progress bar has no
+    monitor thread).
     """
     import importlib
 

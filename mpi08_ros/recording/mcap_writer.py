@@ -7,10 +7,10 @@ even reserve a message's payload in the chunk and fill it in place
 (:meth:`McapWriter.reserve`), so an image is written once -- or leave it to be
 filled when its chunk is packed (:meth:`McapWriter.defer`). Finished chunks go
 to a background thread that packs them -- runs the deferred fills, finishes
-their CRC-32 (with ISA-L's crc32 where installed: about 8x faster than zlib's;
-extended message by message while the bytes are in cache, by the caller as it
-completes messages in place), compresses them (numpy, zstd and lz4 release the
-GIL) -- and writes them in order, followed by their message indexes.
+their CRC-32 (with ISA-L's crc32 where installed: much faster than zlib's, figures
+in bench/README.md; extended message by message while the bytes are in cache, by
+the caller as it completes messages in place), compresses them (numpy, zstd and
+lz4 release the GIL) -- and writes them in order, followed by their message indexes.
 When that thread falls behind, the caller packs the chunk it has just finished
 itself, so the two threads share the packing however costly it is. The
 summary section (schemas, channels, statistics, chunk/attachment/metadata
@@ -93,8 +93,8 @@ def zstd_parameters(level: int):
     """The zstd parameters for a level.
 
     For the fast levels (<= 1), a 128 KB window and a 1024-entry hash table, which
-    compress MPI08 masks (long zero runs, rows of 1004 bytes) to the same size as level
-    1's defaults about a third faster (``make bench`` measures it).
+    compress MPI08 masks (long zero runs, rows of 1004 bytes) to about the same size as
+    level 1's defaults, faster (``bench/writer_ablation.py`` measures it: bench/README.md).
     """
     import zstandard
 
@@ -134,9 +134,9 @@ INDEX_MEMORY_BYTES = 256 << 10
 class _PackedRecords:
     """Records kept serialised in a temporary file (in memory up to 256 KB).
 
-    The chunk index of a recording grows with its length (~280 bytes per chunk of 21
-    channels, ~2 KB as ChunkIndex objects) and is needed only for the summary, so an hour
-    of looped playback does not hold it in memory.
+    The chunk index of a recording grows with its length (one record per chunk, several
+    times larger as a ChunkIndex object than serialised: bench/README.md) and is needed
+    only for the summary, so an hour of looped playback does not hold it in memory.
     """
 
     __slots__ = ('file', 'count')

@@ -128,15 +128,20 @@ class TakeRecorder:
 
     def reserve(self, topic_index: int, length: int, log_time: int,
                 publish_time: int | None = None) -> memoryview:
-        """Record a message of ``length`` bytes, filled in place by the caller
-        (before the next call on this recorder)."""
+        """Record a message of ``length`` bytes and return its payload, to be filled in place.
+
+        The caller fills it before the next call on this recorder.
+        """
         return self._writer.reserve(self._channel(topic_index), log_time,
                                     log_time if publish_time is None else publish_time, length)
 
     def defer(self, topic_index: int, length: int, log_time: int, fill,
               publish_time: int | None = None) -> None:
-        """Record a message of ``length`` bytes that ``fill(buffer)`` writes when its
-        chunk is packed, possibly on the writer's thread (see :meth:`McapWriter.defer`)."""
+        """Record a message of ``length`` bytes whose payload ``fill(buffer)`` writes later.
+
+        ``fill`` runs when the message's chunk is packed, possibly on the writer's thread
+        (see :meth:`McapWriter.defer`).
+        """
         self._writer.defer(self._channel(topic_index), log_time,
                            log_time if publish_time is None else publish_time, length, fill)
 

@@ -1,5 +1,6 @@
-"""The Fast DDS profile a node that publishes 1 MB images needs, applied unless the user
-configured DDS.
+"""The Fast DDS profile a node that publishes 1 MB images needs.
+
+It is applied unless the user configured DDS.
 
 Fast DDS's default shared-memory segment (512 KB) cannot hold one 1004 x 1004 mask, so
 large messages would fall back to UDP fragments on the same host. Our profile

@@ -93,9 +93,11 @@ def declare_options(node: Node, options: Sequence[Option],
 
 
 def as_declared(option: Option, parameter: Parameter) -> Parameter:
-    """``parameter`` as ``option`` declares it: an integer for a double becomes the double;
-    anything else is left for the option's check (a double for an integer stays an
-    error, in our words)."""
+    """``parameter`` as ``option`` declares it: an integer for a double becomes the double.
+
+    Anything else is left for the option's check (a double for an integer stays an error,
+    in our words).
+    """
     if (option.kind == 'double' and parameter.type_ == Parameter.Type.INTEGER and
             not isinstance(parameter.value, bool)):
         return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
@@ -103,8 +105,11 @@ def as_declared(option: Option, parameter: Parameter) -> Parameter:
 
 
 def doubles_from_integers(options: Sequence[Option]):
-    """A pre-set callback (``Node.add_pre_set_parameters_callback``) that takes an integer
-    set for a double parameter (``ros2 param set /node rate 2``) as that double."""
+    """A pre-set callback that takes an integer set for a double parameter as that double.
+
+    It is for ``Node.add_pre_set_parameters_callback``; the integer comes from e.g.
+    ``ros2 param set /node rate 2``.
+    """
     by_name = {option.name: option for option in options}
 
     def convert(parameters: list[Parameter]) -> list[Parameter]:
@@ -118,8 +123,10 @@ _ROS_OWN = ('use_sim_time', 'start_type_description_service')
 
 
 def unknown_overrides(node: Node, options: Sequence[Option]) -> list[str]:
-    """One warning per ``-p`` name (or params-file entry) that is no parameter of the
-    node, naming the closest one (a misspelt ``-p rat:=2.0`` is otherwise ignored)."""
+    """One warning per ``-p`` name (or params-file entry) that is no parameter of the node.
+
+    Each names the closest parameter (a misspelt ``-p rat:=2.0`` is otherwise ignored).
+    """
     import difflib
 
     known = [option.name for option in options]

@@ -8,8 +8,9 @@ from rclpy.publisher import Publisher
 
 
 class SerializedPublisher(Publisher):
-    """rclpy's Publisher (made by ``Node.create_publisher(..., publisher_class=...)``)
-    that also publishes an already serialised message held in a bytearray.
+    """An rclpy Publisher that also publishes an already serialised message held in a bytearray.
+
+    Made by ``Node.create_publisher(..., publisher_class=...)``.
 
     ``Publisher.publish`` takes ``bytes`` only, which would cost a 1 MB copy (and its
     page faults) per image; rclpy's binding takes bytes-like data as it is.

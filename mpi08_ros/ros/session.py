@@ -1,5 +1,8 @@
-"""What every node command shares: rclpy started without its own signal handlers (our
-stop flag stays in charge), one-line start-up errors, ``--help`` before ROS."""
+"""What every node command shares: rclpy start-up, one-line start-up errors, early ``--help``.
+
+It starts rclpy without its own signal handlers (our stop flag stays in charge), and
+answers ``--help`` before ROS starts.
+"""
 
 from __future__ import annotations
 
@@ -21,10 +24,12 @@ NodeT = TypeVar('NodeT', bound='Node')
 
 @contextmanager
 def ros_session(argv: Sequence[str], node_name: str) -> Iterator[tuple[threading.Event, Any]]:
-    """rclpy initialised from ``argv`` without its own signal handlers: SIGINT and SIGTERM
-    keep setting the command's stop flag (:data:`mpi08_ros.signals.STOP`, installed
-    before the imports), so the node finishes its frame and closes its outputs before
-    rclpy shuts down. Yields ``(stop, logger)``; shuts rclpy down at the end."""
+    """Initialise rclpy from ``argv`` without its own signal handlers; yield ``(stop, logger)``.
+
+    SIGINT and SIGTERM keep setting the command's stop flag
+    (:data:`mpi08_ros.signals.STOP`, installed before the imports), so the node finishes
+    its frame and closes its outputs before rclpy shuts down (at the end of the ``with``).
+    """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -37,9 +42,11 @@ def ros_session(argv: Sequence[str], node_name: str) -> Iterator[tuple[threading
 
 @contextmanager
 def created_node(build: Callable[[], NodeT], logger: Any) -> Iterator[NodeT | None]:
-    """The node built by ``build``, destroyed at the end; or None after logging why it
-    cannot start, in one line (a bad parameter names itself; a bad take names the file
-    and line)."""
+    """The node built by ``build``, destroyed at the end; or None if it cannot start.
+
+    Then why it cannot start is logged first, in one line (a bad parameter names itself; a
+    bad take names the file and line).
+    """
     node = None
     try:
         node = build()
@@ -56,8 +63,11 @@ def created_node(build: Callable[[], NodeT], logger: Any) -> Iterator[NodeT | No
 
 def node_main(parser: argparse.ArgumentParser, run: Callable[[list[str]], int],
               argv: Sequence[str] | None = None) -> NoReturn:
-    """Entry point of a node command: ``--help`` and usage errors (exit 2) from the
-    non-ROS arguments, then ``run`` with the whole command line (ROS arguments too)."""
+    """Entry point of a node command: parse the non-ROS arguments, then ``run``.
+
+    ``--help`` and usage errors (exit 2) come from the non-ROS arguments, then ``run`` is
+    called with the whole command line (ROS arguments too).
+    """
     from rclpy.utilities import remove_ros_args
 
     signals.install()  # a no-op after mpi08_ros.cli.main; not when called from Python

@@ -1,5 +1,7 @@
-"""Pairing messages of several topics by identical stamp, and handing the newest
-complete set to a slower worker. Pure Python (no ROS): the node feeds them.
+"""Exact-time pairing of several topics' messages, and a mailbox for a slower worker.
+
+Messages of several topics are paired by identical stamp, and the newest complete set is
+handed to a slower worker. Pure Python (no ROS): the node feeds them.
 
 :class:`ExactTimeSync` does what ``message_filters.TimeSynchronizer`` does (that
 package is not on PyPI): it buffers messages per stamp and emits a stamp's set as
@@ -131,8 +133,10 @@ class Newest(Generic[T]):
         self.replaced = 0
 
     def put(self, item: T) -> bool:
-        """Offer the newest item; True if it replaced one not taken yet (once closed,
-        every item is dropped and counted as replaced)."""
+        """Offer the newest item; True if it replaced one not taken yet.
+
+        Once closed, every item is dropped and counted as replaced.
+        """
         with self._ready:
             if self._closed:
                 self.replaced += 1
@@ -144,8 +148,10 @@ class Newest(Generic[T]):
             return replaced
 
     def take(self, timeout: float | None = None) -> T | None:
-        """The newest item, waiting up to ``timeout`` seconds (None = until one comes or
-        :meth:`close`); None on timeout or once closed."""
+        """The newest item, waiting up to ``timeout`` seconds; None on timeout or once closed.
+
+        A ``timeout`` of None waits until one comes or :meth:`close`.
+        """
         with self._ready:
             self._ready.wait_for(lambda: self._item is not None or self._closed, timeout)
             if self._closed:

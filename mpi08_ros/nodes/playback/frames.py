@@ -70,10 +70,11 @@ class FramePool:
 
     def decode(self, item: PlayItem, users: int = 1, stop: threading.Event | None = None,
                topics: set[int] | None = None) -> DecodedFrame | None:
-        """Frame ``item`` decoded into a free frame, held by ``users`` (each calls
-        :meth:`release`); waits while all ``capacity`` frames are in use. None if
-        ``stop`` was set while waiting. With ``topics``, only those topics' messages are
-        made (the others cost nothing; :meth:`complete` adds one later).
+        """Frame ``item`` decoded into a free frame, held by ``users`` users until they release it.
+
+        Each user calls :meth:`release`. Waits while all ``capacity`` frames are in use.
+        None if ``stop`` was set while waiting. With ``topics``, only those topics'
+        messages are made (the others cost nothing; :meth:`complete` adds one later).
 
         Raises:
             DatasetError: the frame cannot be decoded.
@@ -93,8 +94,9 @@ class FramePool:
         return frame
 
     def complete(self, frame: DecodedFrame, topics: set[int]) -> None:
-        """Add the messages of ``topics`` that ``frame`` lacks (a reader came after it was
-        decoded), after the ones it has.
+        """Add the messages of ``topics`` that ``frame`` lacks, after the ones it has.
+
+        For a reader that came after the frame was decoded.
 
         Raises:
             DatasetError: the frame cannot be decoded.

@@ -34,8 +34,11 @@ KEY_MAP = ('keys: SPACE pause/resume; RIGHT next frame, LEFT previous frame (pau
 
 
 def split_keys(data: bytes) -> tuple[list[str], bytes]:
-    """The commands in ``data`` (bytes read from the terminal) and an unfinished escape
-    sequence left over for the next read. Unknown keys are dropped."""
+    """Split bytes read from the terminal into commands and an unfinished escape sequence.
+
+    Returns the commands in ``data`` and the unfinished escape sequence at its end, left
+    over for the next read. Unknown keys are dropped.
+    """
     commands = []
     while data:
         if data[:1] != b'\x1b':

@@ -37,9 +37,12 @@ class Echoes:
 
     def wait_for(self, stamp_ns: int, timeout: float,
                  cancelled: Callable[[], bool] = lambda: False) -> str:
-        """Wait until ``stamp_ns`` was echoed (:data:`ECHOED`), ``timeout`` seconds passed
-        (:data:`TIMED_OUT`) or ``cancelled()`` became true (:data:`CANCELLED`: a stop or a
-        seek), looking at ``cancelled`` every 50 ms."""
+        """Wait until ``stamp_ns`` is echoed, ``timeout`` seconds pass or ``cancelled()`` is true.
+
+        Returns :data:`ECHOED` once ``stamp_ns`` was echoed, :data:`TIMED_OUT` once
+        ``timeout`` seconds passed, or :data:`CANCELLED` once ``cancelled()`` became true (a
+        stop or a seek); ``cancelled`` is looked at every 50 ms.
+        """
         deadline = time.monotonic() + timeout
         with self._changed:
             while stamp_ns not in self._stamps:

@@ -31,9 +31,11 @@ class PlayItem:
 
 
 def play_order(start: int, end: int, loop: bool, first: int = 0) -> Iterator[PlayItem]:
-    """The frames of the inclusive range ``start..end`` in the order they are played:
-    once, or (``loop``) pass after pass without end, from position ``first`` on (the
-    ``count`` of the first item; after a seek it is not 0)."""
+    """The frames of the inclusive range ``start..end`` in the order they are played.
+
+    Once, or (``loop``) pass after pass without end, from position ``first`` on (the
+    ``count`` of the first item; after a seek it is not 0).
+    """
     per_pass = end - start + 1
     count = first
     while loop or count < per_pass:
@@ -129,9 +131,11 @@ class Scheduler:
         return True
 
     def step(self, now: float) -> bool:
-        """While paused, allow exactly the next frame now (the caller publishes it and
-        calls :meth:`frame_done`); the clock moves to that frame's time. False when
-        not paused or finished."""
+        """While paused, allow exactly the next frame now; False when not paused or finished.
+
+        The caller publishes it and calls :meth:`frame_done`; the clock moves to that
+        frame's time.
+        """
         if not self.paused or self.finished:
             return False
         self._anchor_data = max(self._anchor_data, self.played / self.fps)
@@ -139,9 +143,10 @@ class Scheduler:
         return True
 
     def seek(self, index: int, now: float) -> None:
-        """Make frame ``index`` (in the take, inside ``start..end``) the next one, in the
-        current loop pass (so its stamp follows the stamp rule of that pass), due at
-        ``now`` when playing.
+        """Make frame ``index`` (in the take, inside ``start..end``) the next one.
+
+        It is played in the current loop pass (so its stamp follows the stamp rule of that
+        pass), due at ``now`` when playing.
 
         Raises:
             ValueError: ``index`` outside ``start..end``.

@@ -50,8 +50,10 @@ class _Window:
 
 
 class PlaybackStats:
-    """Collects per-frame lateness (seconds after the deadline publishing began) and
-    the time spent playing (paused time and stepped frames do not count).
+    """Collects per-frame lateness and the time spent playing.
+
+    Lateness is how many seconds after the deadline publishing began; paused time and
+    stepped frames do not count as playing.
 
     Args:
         late_threshold: frames later than this (seconds) count as late.
@@ -115,8 +117,10 @@ class PlaybackStats:
         return self._all.fps()
 
     def target_fps(self) -> float:
-        """The frame rate asked for, averaged over playing time (it follows rate changes);
-        the last target before any playing interval."""
+        """The frame rate asked for, averaged over playing time (it follows rate changes).
+
+        Before any playing interval, it is the last target asked for.
+        """
         window = self._all
         return window.target_frames / window.seconds if window.seconds > 0 else \
             self._last_target
@@ -132,8 +136,11 @@ class PlaybackStats:
         return min(_bin_value(index), self._all.maximum) * 1e3
 
     def summary(self, pace_topic: str = '') -> str:
-        """The one-line summary logged at the end (with ``pace_topic``: how many frames
-        waited for the tracker, and how many waits timed out)."""
+        """The one-line summary logged at the end.
+
+        With ``pace_topic``, it also says how many frames waited for the tracker, and how
+        many waits timed out.
+        """
         line = (f'played {self.frames} frames: {self.achieved_fps():.2f} fps achieved (target '
                 f'{self.target_fps():.2f}), lateness p50 {self.percentile_ms(50):.2f} ms, p99 '
                 f'{self.percentile_ms(99):.2f} ms, max {self.percentile_ms(100):.2f} ms, '
@@ -145,8 +152,10 @@ class PlaybackStats:
         return line
 
     def end_pass(self, loop_pass: int) -> str:
-        """The line of a finished loop pass (its own frames, exact percentiles); the
-        next frames count towards the next pass."""
+        """The line of a finished loop pass (its own frames, exact percentiles).
+
+        The next frames count towards the next pass.
+        """
         window, lateness = self._pass, np.asarray(self._pass_lateness) * 1e3
         p50, p99 = np.percentile(lateness, (50, 99)) if len(lateness) else (0.0, 0.0)
         line = (f'pass {loop_pass}: {window.frames} frames, {window.fps():.2f} fps, lateness '

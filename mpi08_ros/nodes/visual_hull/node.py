@@ -1,5 +1,4 @@
-"""The ``visual_hull`` node: a downstream consumer of the stream, written as a tracker
-would be.
+"""The ``visual_hull`` node: a downstream consumer of the stream, written as a tracker would be.
 
 It finds the views (every ``mpi08/cam<NN>`` whose ``silhouette``, ``camera_info``
 and ``pose`` topics are in the graph, or the ``views`` parameter), reads each
@@ -175,8 +174,7 @@ class HullStats:
 
 
 class VisualHullNode(Node):
-    """Carves and publishes the visual hull of every frame it can; see the module
-    docstring.
+    """Carves and publishes the visual hull of every frame it can; see the module docstring.
 
     Args:
         config: parameter defaults (overrides still apply); None = the options'.
@@ -231,8 +229,11 @@ class VisualHullNode(Node):
 
     @property
     def state(self) -> str:
-        """Where start-up is: ``discovering`` (the views), ``calibrating`` (their poses and
-        the mesh), ``waiting`` (for subscribers of the cloud), ``running``."""
+        """Where start-up is: ``discovering``, ``calibrating``, ``waiting``, then ``running``.
+
+        ``discovering`` finds the views, ``calibrating`` awaits their poses and the mesh,
+        ``waiting`` awaits subscribers of the cloud.
+        """
         return self._state
 
     def start(self) -> None:
@@ -271,8 +272,10 @@ class VisualHullNode(Node):
                                    f'({now - self._waiting_since:.0f} s)')
 
     def find_views(self) -> tuple[int, ...]:
-        """Views whose silhouette, camera_info and pose topics are all in the graph
-        (with the expected types), under this node's namespace."""
+        """Views whose silhouette, camera_info and pose topics are all in the graph.
+
+        The topics must have the expected types and be under this node's namespace.
+        """
         prefix = self.resolve_topic_name('mpi08')
         pattern = re.compile(re.escape(prefix) + r'/cam(\d{2,})/(silhouette|camera_info|pose)')
         kinds: dict[int, set[str]] = collections.defaultdict(set)
@@ -462,8 +465,10 @@ class VisualHullNode(Node):
             incomplete=sync.dropped if sync else 0, late=sync.late if sync else 0)
 
     def close(self) -> int:
-        """Stop the worker (after the frame it is carving), log the summary; the exit
-        code. Calling it again returns the same exit code."""
+        """Stop the worker (after the frame it is carving), log the summary; the exit code.
+
+        Calling it again returns the same exit code.
+        """
         if self._closed:
             return self.exit_code
         self._closed = True
