@@ -14,7 +14,7 @@ DEMO_DIR ?= $(VENV)/cache/demo_take
 DEMO_MCAP ?= $(VENV)/cache/demo_recording.mcap
 DEMO_PREVIEW ?= $(VENV)/cache/demo_preview.png
 
-.PHONY: demo test bench soak stress flake fuzz venv clean
+.PHONY: demo demo-evaluate test bench soak stress flake fuzz venv clean
 
 $(PY):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "mpi08_ros needs python3 >= 3.11")'
@@ -50,6 +50,12 @@ demo: $(RUNTIME_STAMP)
 	$(VENV)/bin/mpi08 playback --ros-args -p take_dir:=$(abspath $(DEMO_DIR)) -p record:=$(abspath $(DEMO_MCAP))
 	@echo "demo preview: $(abspath $(DEMO_PREVIEW)) (one frame: silhouettes with the visual hull, the rig, the IMUs)"
 	@echo "demo recording: $(abspath $(DEMO_MCAP)) (ros2 bag play it, or open it in Foxglove)"
+
+# Two stand-in trackers scored live beside playback (docs/trackers.md#scoring-a-tracker-evaluate).
+DEMO_EVALUATION ?= $(VENV)/cache/demo_evaluation
+demo-evaluate: $(RUNTIME_STAMP)
+	$(VENV)/bin/mpi08 make_demo_take $(DEMO_DIR)
+	docs/examples/score_demo.sh $(VENV)/bin $(DEMO_DIR) $(abspath $(DEMO_EVALUATION))
 
 # The suite runs in one worker per core (pytest-xdist); each worker's ROS tests use their
 # own slice of domain ids (test/domains.py). TEST_JOBS=0 runs it in this process.

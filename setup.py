@@ -9,7 +9,7 @@ package_name = 'mpi08_ros'
 #: test checks that package.xml agrees.
 version = '0.1.0'
 #: The verbs of ``mpi08`` (mpi08_ros/cli/main.py).
-VERBS = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull')
+VERBS = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull', 'evaluate')
 
 
 def console_scripts() -> list[str]:

@@ -299,11 +299,13 @@ def bench_max_rate(take_dir: Path, runs: list[Run]) -> list[str]:
 def main(argv: list[str] | None = None) -> None:
     """``bench.py [SECTION ...]``: 1 (or decode) RLE decode, 2 (convert) offline convert,
     3 and 4 (live) live playback, 5 (geometry) visual hull carving, 6 (batch) convert --all,
-    7 (lazy) node CPU by what is consumed; default all. Each section is printed when done."""
+    7 (lazy) node CPU by what is consumed, 8 (png) the compressed silhouettes' cost, 9 (frozen)
+    a frozen subscriber under each Fast DDS set-up, 10 (link) across a 100 Mbit link, 11
+    (churn) subscribers that come and go; default all. Each section is printed when done."""
     aliases = {'decode': '1', 'convert': '2', 'live': '3', 'geometry': '5', 'batch': '6',
-               'lazy': '7'}
+               'lazy': '7', 'png': '8', 'frozen': '9', 'link': '10', 'churn': '11'}
     sections = {aliases.get(name, name) for name in (sys.argv[1:] if argv is None else argv)}
-    sections = sections or {'1', '2', '3', '4', '5', '6', '7'}
+    sections = sections or {'1', '2', '3', '4', '5', '6', '7', '8', '9', '10', '11'}
     began = time.monotonic()
     print('\n'.join(machine()), flush=True)
     take_400 = bench_take(400)
@@ -329,6 +331,17 @@ def main(argv: list[str] | None = None) -> None:
         print('\n'.join(bench_batch()), flush=True)
     if '7' in sections:
         print('\n'.join(bench_lazy(take_400)), flush=True)
+    if sections & {'8', '9', '10', '11'}:
+        from bench import links
+
+        if '8' in sections:
+            print('\n'.join(links.png_cost(take_400)), flush=True)
+        if '9' in sections:
+            print('\n'.join(links.frozen_rows(links.small_take())), flush=True)
+        if '10' in sections:
+            print('\n'.join(links.limited_link_rows(take_400)), flush=True)
+        if '11' in sections:
+            print('\n'.join(links.churn_rows(take_400, 1.0)), flush=True)
     print(f'(benchmark took {time.monotonic() - began:.0f} s)')
 
 

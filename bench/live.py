@@ -43,7 +43,12 @@ THREAD_GROUPS = (('mpi08-playback', 'playback (decode, serialise, publish)'),
 
 
 def ros_env(domain: int | None = None) -> dict:
-    """The environment of a private, local-only DDS domain."""
+    """The environment of a private, local-only DDS domain (and no Fast DDS shared-memory
+    file of a dead process left to hang it: test/shm.py)."""
+    sys.path.insert(0, str(ROOT / 'test'))
+    from shm import clean_stale_fastdds_files
+
+    clean_stale_fastdds_files()
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(domain if domain is not None else os.getpid() % 80 + 10)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -173,9 +178,10 @@ class Subscriber:
     """``bench/subscriber.py`` as a process; ``subscriptions`` it holds once ready."""
 
     def __init__(self, env: dict, take_dir: Path, expected: int, topics: list[str],
-                 slow: float = 0.0) -> None:
-        args = [sys.executable, str(ROOT / 'bench' / 'subscriber.py'), str(take_dir),
-                str(expected), *topics]
+                 slow: float = 0.0, options: tuple[str, ...] = (),
+                 prefix: tuple[str, ...] = ()) -> None:
+        args = [*prefix, sys.executable, str(ROOT / 'bench' / 'subscriber.py'), str(take_dir),
+                str(expected), *topics, *options]
         if slow:
             args += ['--slow', str(slow), '--depth', '20']  # bounds the subscriber's memory
         self.process = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,

@@ -18,7 +18,11 @@ next to its goal:
   minute's highest pass p99 is within 1.5x + 0.5 ms of the first minute's);
 - messages lost: frames played x topics minus the distinct stamps received (goal 0).
 
-Not part of ``make test``: 2 x ``--minutes`` plus start-up.
+Then (``--churn``, default on) a subscriber that comes and goes every 2 s for ``--minutes``
+beside a steady one (:func:`bench.links.churn`): what the steady one lost, the node's
+lateness, and its RSS, threads and file descriptors before and after.
+
+Not part of ``make test``: 3 x ``--minutes`` plus start-up.
 """
 
 from __future__ import annotations
@@ -90,8 +94,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument('--minutes', type=float, default=10.0, help='each of the two runs')
     parser.add_argument('--warmup', type=float, default=1.0, help='minutes before the RSS '
                         'baseline')
-    parser.add_argument('--record', choices=('both', 'off', 'on'), default='both',
-                        help='which of the two runs')
+    parser.add_argument('--record', choices=('both', 'off', 'on', 'none'), default='both',
+                        help='which of the two playback runs (none: neither)')
+    parser.add_argument('--churn', action=argparse.BooleanOptionalAction, default=True,
+                        help='then subscribers that come and go for --minutes (bench/links.py)')
     args = parser.parse_args(argv)
     take = bench_take(400)
     began = time.monotonic()
@@ -99,7 +105,8 @@ def main(argv: list[str] | None = None) -> None:
           flush=True)
     recording = Path(tempfile.mkdtemp(prefix='mpi08_soak_')) / 'soak.mcap'
     for label, record in (('recording off', None), ('recording to a file', recording)):
-        if args.record != 'both' and (record is None) != (args.record == 'off'):
+        if args.record == 'none' or (args.record != 'both' and
+                                     (record is None) != (args.record == 'off')):
             continue
         warmup = min(args.warmup, args.minutes / 4)
         run = play(take, loop=True, duration=args.minutes * 60, topics=[], record=record,
@@ -110,6 +117,10 @@ def main(argv: list[str] | None = None) -> None:
             record.unlink()
         print('\n'.join(rows), flush=True)
     recording.parent.rmdir()
+    if args.churn:
+        from bench.links import churn_rows
+
+        print('\n'.join(churn_rows(take, args.minutes, label='churn:')), flush=True)
     print(f'(soak took {time.monotonic() - began:.0f} s)')
 
 

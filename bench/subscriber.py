@@ -16,7 +16,12 @@ and ``arrivals``, the arrival times (``time.time()``) of the first topic's
 messages.
 
 ``--slow S`` sleeps S seconds in every callback: a subscriber that falls behind
-(its reader history, not the publisher's, takes the backlog).
+(its reader history, not the publisher's, takes the backlog). ``--compressed`` also
+subscribes the ``silhouette/compressed`` topics (not by default); ``--verify`` decodes
+every PNG received (OpenCV) and compares it with the take's mask of that frame (the report
+gets ``mismatches``); ``--clean-exit`` leaves the graph properly after the report (else the
+process exits at once, as a killed one would, for DDS); the report's ``delays`` are arrival
+time minus header stamp (s) of the first topic's messages.
 """
 
 from __future__ import annotations
@@ -63,21 +68,30 @@ def parser() -> argparse.ArgumentParser:
     result.add_argument('topics', nargs='*', help='substrings of the topics to subscribe')
     result.add_argument('--slow', type=float, default=0.0, help='seconds slept per callback')
     result.add_argument('--depth', type=int, default=1000, help='reader history depth')
+    result.add_argument('--compressed', action='store_true',
+                        help='include the silhouette/compressed topics')
+    result.add_argument('--verify', action='store_true',
+                        help='decode every PNG and compare it with the take\'s mask')
+    result.add_argument('--clean-exit', action='store_true',
+                        help='leave the graph properly after the report (destroy the node, '
+                        'shut rclpy down: DDS announces it) instead of exiting at once')
     return result
 
 
 def main() -> None:
     args = parser().parse_args()
     take = open_take(args.take_dir)
-    stream = TakeStream(take)
+    stream = TakeStream(take, compressed_images=args.compressed)
     topics = [(names.absolute(t.name), t.msg_class) for t in stream.topics
               if t.role == PER_FRAME and t.msg_class is not None and
               (not args.topics or any(w in t.name for w in args.topics))]
+    pngs: list[tuple[str, bytes]] = []  # (topic, raw message) of each PNG, to verify
     rclpy.init()
     node = Node('bench_subscriber')
     counts = {name: 0 for name, _ in topics}
     stamps: dict[str, set[tuple[int, int]]] = {name: set() for name, _ in topics}
     arrivals: list[float] = []
+    delays: list[float] = []
     expected = [args.expected]
     traffic: list[float | None] = [None]  # monotonic time of the last message
     started = time.monotonic()
@@ -99,7 +113,12 @@ def main() -> None:
             if first:
                 if not arrivals:  # the harness starts its clock (and stalls) from here
                     print(json.dumps({'first': True}), flush=True)
-                arrivals.append(time.time())
+                now = time.time()
+                arrivals.append(now)
+                sec, nanosec = _STAMP.unpack_from(data, 4)
+                delays.append(now - (sec + nanosec * 1e-9))
+            if args.verify and name.endswith('/compressed'):
+                pngs.append((name, bytes(data)))
             if args.slow:
                 time.sleep(args.slow)
             if expected[0] and len(seen) >= expected[0]:
@@ -128,12 +147,48 @@ def main() -> None:
             break
     total = expected[0] if expected[0] > 0 else 0
     lost = {name: max(total - len(seen), 0) for name, seen in stamps.items()}
-    print(json.dumps({'counts': dict(counts), 'lost': lost, 'arrivals': arrivals}), flush=True)
+    report = {'counts': dict(counts), 'lost': lost, 'arrivals': arrivals, 'delays': delays}
+    if args.verify:
+        report['mismatches'] = verify(take, pngs)
+    print(json.dumps(report), flush=True)
     # Exit at once: the report is out and nothing else is owed. rclpy's shutdown of the
     # executor and the DDS participant has hung here under load (report printed, process
     # still alive a minute later), which would only make the harness wait.
     sys.stderr.flush()
+    if args.clean_exit:  # a viewer closed: its participant says goodbye (10 s at most)
+        threading.Timer(10.0, os._exit, (0,)).start()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown()
     os._exit(0)
+
+
+def verify(take, pngs: list[tuple[str, bytes]]) -> int:
+    """How many of the received PNGs differ from the take's mask of their frame.
+
+    The frame comes from the stamp: the take is played from frame 0 and the earliest stamp
+    received is frame 0's (a reliable subscriber matched before the start); frames are
+    1/fps apart, and a looping playback starts over after the last.
+    """
+    import cv2
+    import numpy as np
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import CompressedImage
+
+    if not pngs:
+        return 0
+    stamps = sorted({_STAMP.unpack_from(data, 4) for _, data in pngs})
+    first = stamps[0][0] * 10**9 + stamps[0][1]
+    mismatches = 0
+    for name, data in pngs:
+        msg = deserialize_message(data, CompressedImage)
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        frame = round((stamp - first) * take.fps / 1e9) % take.num_frames
+        view = int(name.split('/cam')[1][:2])
+        decoded = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_UNCHANGED)
+        if decoded is None or not np.array_equal(decoded, take.mask(view, frame)):
+            mismatches += 1
+    return mismatches
 
 
 if __name__ == '__main__':

@@ -44,6 +44,19 @@ class OutputError(Mpi08Error):
         super().__init__(what)
 
 
+class InputError(Mpi08Error):
+    """A file given to a command that is not part of a take cannot be used.
+
+    A tracker's recording without what is asked of it, of another take, ...: the message
+    names the file and what is wrong or missing.
+    """
+
+    def __init__(self, path: Path | str, what: str) -> None:
+        self.path = Path(path)
+        self.what = what
+        super().__init__(f'{path}: {what}')
+
+
 class SchemaError(Mpi08Error):
     """A message type's definition is not installed (a broken ROS installation)."""
 

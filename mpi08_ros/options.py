@@ -57,6 +57,8 @@ class Option:
         dynamic: may change while the node runs (``ros2 param set``).
         pattern: a regular expression a string value must match in full.
         metavar: what one value of an array option is, for ``--help`` (``VIEW``).
+        per_sensor: an array with one entry per sensor, where '' is an entry of its own
+            (that sensor is not scored) rather than nothing.
     """
 
     name: str
@@ -69,6 +71,7 @@ class Option:
     dynamic: bool = False
     pattern: str | None = None
     metavar: str | None = None
+    per_sensor: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -84,8 +87,11 @@ class Option:
         return OptionError(self.name, problem)
 
     def check(self, value: Any) -> Any:
-        """``value`` validated and normalised (lists become tuples, ints floats for
-        doubles); raises :class:`OptionError` naming the option."""
+        """``value`` validated and normalised (lists become tuples, ints floats for doubles).
+
+        Raises:
+            OptionError: a value the option does not allow (names the option).
+        """
         if self.choices and not isinstance(value, str):
             hint = (' (YAML read the value as a bool: a bare y, yes, on or true is true; '
                     'give one of the words above)' if isinstance(value, bool) else '')
@@ -225,6 +231,19 @@ TOPICS = Option('topics', 'string_array', [], 'only the topics matching one of t
 EXCLUDE_TOPICS = Option('exclude_topics', 'string_array', [], 'none of the topics matching one '
                         'of these glob patterns (applied after topics)', metavar='PATTERN')
 
+#: Which image topics a recording or conversion holds (image_transport's names).
+IMAGE_CHOICES = ('raw', 'compressed', 'both')
+COMPRESSED = Option('compressed', 'bool', True, 'offer each view\'s silhouette also as '
+                    'mpi08/cam<NN>/silhouette/compressed (sensor_msgs/CompressedImage, PNG, as '
+                    'image_transport\'s compressed transport), encoded only while read or '
+                    'recorded')
+RECORD_IMAGES = Option('record_images', 'string', 'raw', 'which silhouettes the recording '
+                       'holds: raw (sensor_msgs/Image), compressed (CompressedImage, PNG) or '
+                       'both', choices=IMAGE_CHOICES)
+IMAGES = Option('images', 'string', 'raw', 'which silhouettes the MCAP file holds: raw '
+                '(sensor_msgs/Image), compressed (CompressedImage, PNG, for tools that only '
+                'show compressed images) or both', choices=IMAGE_CHOICES)
+
 #: ``preview``: the frame to draw (None = the middle frame; checked against the take
 #: when it is open, so that a negative frame and one past the end are the same error).
 FRAME = Option('frame', 'int', None, 'frame to draw (0-based); default: the middle frame',
@@ -249,6 +268,41 @@ HULL_WAIT_FOR_SUBSCRIBERS = Option(
     'wait_for_subscribers', 'int', 0, 'subscribe to the cameras only once this many '
     'subscriptions are matched on mpi08/visual_hull; 0 = at once', minimum=0, maximum=1_000_000)
 
+# The evaluate node and command (mpi08_ros.scoring): the take options as playback has them,
+# and these.
+SENSOR_FRAMES = Option('sensor_frames', 'string_array', [], 'the tracker\'s TF child frame of '
+                       'each sensor, in sensor order (its bone\'s frame); \'\' = that sensor is '
+                       'not scored; empty = <frame_prefix>trk_<sensor> for every sensor',
+                       metavar='FRAME', per_sensor=True)
+POSE_TOPICS = Option('pose_topics', 'string_array', [], 'instead of /tf: one '
+                     'geometry_msgs/msg/PoseStamped topic per sensor, in sensor order, with the '
+                     'tracker\'s orientation of its bone (\'\' = not scored)', metavar='TOPIC',
+                     per_sensor=True)
+REFERENCE_FRAME = Option('reference_frame', 'string', '', 'the frame the tracker\'s bone '
+                         'orientations are given in (the parent of its TF transforms); empty = '
+                         'the stream\'s world frame', pattern=r'(?:[A-Za-z_][A-Za-z0-9_/]*)?')
+ALIGN = Option('align', 'string', 'none', 'none: compare as given (the tracker uses MPI08\'s '
+               'skeleton and world); offset: per sensor one constant rotation between the '
+               'tracker\'s bone frame and the sensor, estimated over the scored frames and '
+               'reported', choices=('none', 'offset'))
+FAILURE_DEG = Option('failure_deg', 'double', 30.0, 'a frame whose error exceeds this (degrees) '
+                     'is a failure; the report lists the runs of failed frames', minimum=0.0,
+                     maximum=180.0)
+CLOUD_TOPIC = Option('cloud_topic', 'string', '', 'the tracker\'s body as '
+                     'sensor_msgs/msg/PointCloud2 (x, y, z float32, world frame of the stream, '
+                     'metres), scored against the silhouettes; empty = none',
+                     pattern=f'(?:{TOPIC_NAME})?')
+MESH_TOPIC = Option('mesh_topic', 'string', '', 'the tracker\'s body as a '
+                    'visualization_msgs/msg/Marker TRIANGLE_LIST (world frame, metres), scored '
+                    'against the silhouettes; empty = none', pattern=f'(?:{TOPIC_NAME})?')
+IOU_STEP = Option('iou_step', 'int', 2, 'silhouette scores sample every n-th pixel row and '
+                  'column (1 = every pixel; the IoU changes by a fraction of a percent, the '
+                  'cost by n^2)', minimum=1, maximum=64)
+REPORT = Option('report', 'string', '', 'write the report (JSON) to this file at the end; '
+                'empty = none')
+PLOT = Option('plot', 'string', '', 'write one PNG of the errors over the frames (failure runs '
+              'shaded) and of the mean IoU to this file at the end; empty = none')
+
 #: Python API only: a frame-rate override (None = the files' samplingRate).
 FPS = Option('fps', 'double', None, 'frames per second (default: the files\' samplingRate)',
              minimum=1e-6)
@@ -264,16 +318,25 @@ PLAYBACK_OPTIONS: tuple[Option, ...] = (RATE, LOOP, START_FRAME, END_FRAME, STAR
                                         PUBLISH_CLOCK, RECORD, RECORD_COMPRESSION,
                                         WAIT_FOR_SUBSCRIBERS, WAIT_FOR_SUBSCRIBERS_TIMEOUT,
                                         TOPICS, EXCLUDE_TOPICS, PACE_TOPIC, PACE_TIMEOUT,
-                                        DISABLE_KEYBOARD_CONTROLS, PROGRESS)
+                                        DISABLE_KEYBOARD_CONTROLS, PROGRESS, COMPRESSED,
+                                        RECORD_IMAGES)
 #: Every ROS parameter of the playback node, in the order ``--help`` lists them.
 PLAYBACK_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS + STREAM_OPTIONS +
                                            PLAYBACK_OPTIONS)
+#: What the evaluate node and command score, and how (besides the take's options).
+EVALUATE_OPTIONS: tuple[Option, ...] = (SENSOR_FRAMES, POSE_TOPICS, REFERENCE_FRAME, ALIGN,
+                                        FAILURE_DEG, CLOUD_TOPIC, MESH_TOPIC, IOU_STEP, REPORT,
+                                        PLOT)
+#: Every ROS parameter of the evaluate node: the take as playback reads it, then these.
+EVALUATE_PARAMETERS: tuple[Option, ...] = ((TAKE_DIR,) + TAKE_OPTIONS +
+                                           (FRAME_PREFIX, WORLD_FRAME) + EVALUATE_OPTIONS)
 #: Every ROS parameter of the visual_hull node.
 VISUAL_HULL_PARAMETERS: tuple[Option, ...] = (VOXEL_SIZE, HULL_VIEWS, HULL_QOS_DEPTH,
                                               BOX_SIZE, HULL_WAIT_FOR_SUBSCRIBERS,
                                               WAIT_FOR_SUBSCRIBERS_TIMEOUT)
 OPTIONS: dict[str, Option] = {option.name: option for option in
-                              PLAYBACK_PARAMETERS + (COMPRESSION, FRAME)}
+                              PLAYBACK_PARAMETERS + (COMPRESSION, FRAME, IMAGES) +
+                              EVALUATE_OPTIONS}
 
 
 def _unset_to_none(value: Any) -> Any:
@@ -293,8 +356,9 @@ def _check_sensor_names(names: tuple[str, ...]) -> None:
 
 @dataclass(frozen=True)
 class TakeOptions:
-    """How to find and read a take: the one set of take options shared by the Python
-    API, the node and the commands (meanings in :data:`TAKE_OPTIONS`).
+    """How to find and read a take (meanings in :data:`TAKE_OPTIONS`).
+
+    The one set of take options shared by the Python API, the node and the commands.
 
     Values are validated on construction (:class:`OptionError` names the option);
     '' and empty lists mean "not given" and become None / ().
@@ -344,8 +408,9 @@ class TakeOptions:
 
 
 def check_fields(instance: Any, options: Sequence[Option]) -> None:
-    """Check each option's field of a frozen dataclass and store the checked (normalised)
-    value: what every options object's ``__post_init__`` does.
+    """Check each option's field of a frozen dataclass and store the checked (normalised) value.
+
+    This is what every options object's ``__post_init__`` does.
 
     Raises:
         OptionError: a value the option does not allow (names it).
@@ -371,3 +436,49 @@ class StreamOptions:
         """From a name -> value mapping holding (at least) the stream options' names."""
         names = {f.name for f in fields(cls)}
         return cls(**{name: value for name, value in values.items() if name in names})
+
+
+@dataclass(frozen=True)
+class EvaluateOptions:
+    """What a tracker is scored on, and how (meanings in :data:`EVALUATE_OPTIONS`)."""
+
+    sensor_frames: tuple[str, ...] = ()
+    pose_topics: tuple[str, ...] = ()
+    reference_frame: str = REFERENCE_FRAME.default
+    align: str = ALIGN.default
+    failure_deg: float = FAILURE_DEG.default
+    cloud_topic: str = CLOUD_TOPIC.default
+    mesh_topic: str = MESH_TOPIC.default
+    iou_step: int = IOU_STEP.default
+    report: str = REPORT.default
+    plot: str = PLOT.default
+
+    def __post_init__(self) -> None:
+        check_fields(self, EVALUATE_OPTIONS)
+        if self.cloud_topic and self.mesh_topic:
+            raise MESH_TOPIC.error('give the tracker\'s body as a cloud or as a mesh, not both '
+                                   f'(cloud_topic is {self.cloud_topic!r})')
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> EvaluateOptions:
+        """From a name -> value mapping holding (at least) the evaluate options' names."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{name: value for name, value in values.items() if name in names})
+
+    def frames_of_sensors(self, sensors: Sequence[str], prefix: str) -> tuple[str, ...]:
+        """Per sensor, the name the tracker's value is found under ('' = not scored).
+
+        That name is its pose topic, or its TF child frame (default
+        ``<prefix>trk_<sensor>``).
+
+        Raises:
+            OptionError: ``sensor_frames`` or ``pose_topics`` not one per sensor.
+        """
+        for option, given in ((SENSOR_FRAMES, self.sensor_frames),
+                              (POSE_TOPICS, self.pose_topics)):
+            if given and len(given) != len(sensors):
+                raise option.error(f'one entry per sensor: {len(sensors)} '
+                                   f'({", ".join(sensors)}), got {len(given)}')
+        if self.pose_topics:
+            return self.pose_topics
+        return self.sensor_frames or tuple(f'{prefix}trk_{sensor}' for sensor in sensors)

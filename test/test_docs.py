@@ -35,7 +35,8 @@ def test_a_stale_table_is_found(tmp_path, monkeypatch):
 
 
 def test_every_topic_of_a_stream_is_in_the_catalogue_with_its_type_and_role(take):
-    stream = TakeStream(take, StreamOptions(imu_tf=True), publish_clock=True)
+    stream = TakeStream(take, StreamOptions(imu_tf=True), publish_clock=True,
+                        compressed_images=True)
     used = set()
     for topic in stream.topics:
         entries = [e for e in CATALOGUE if re.fullmatch(e.pattern, topic.name)]

@@ -6,7 +6,6 @@ import json
 import os
 import re
 import resource
-import shutil
 import signal
 import subprocess
 import sys
@@ -18,6 +17,7 @@ from mcap.reader import make_reader
 
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
+import netns
 from ros_helpers import BIN, NodeProcess
 
 MPI08 = str(BIN / 'mpi08')
@@ -176,40 +176,11 @@ def test_eight_subscribers_one_per_view_each_get_every_frame(ros_env, tmp_path):
         node.close()
 
 
-def _netns(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(['ip', *args], capture_output=True, text=True)
-
-
 @pytest.fixture
 def two_hosts():
     """Two network namespaces joined by a veth pair on a private link of their own."""
-    if shutil.which('ip') is None:
-        pytest.skip('the ip command (iproute2) is not installed')
-    suffix = str(os.getpid() % 10000)
-    a, b = f'mpi08a{suffix}', f'mpi08b{suffix}'
-    probe = _netns('netns', 'add', a)
-    if probe.returncode != 0:
-        pytest.skip(f'ip netns is not permitted here: {probe.stderr.strip()}')
-    steps = [('netns', 'add', b), ('link', 'add', f'va{suffix}', 'type', 'veth', 'peer', 'name',
-                                   f'vb{suffix}'),
-             ('link', 'set', f'va{suffix}', 'netns', a), ('link', 'set', f'vb{suffix}', 'netns', b),
-             ('-n', a, 'addr', 'add', '192.168.251.1/24', 'dev', f'va{suffix}'),
-             ('-n', b, 'addr', 'add', '192.168.251.2/24', 'dev', f'vb{suffix}'),
-             ('-n', a, 'link', 'set', f'va{suffix}', 'up'), ('-n', b, 'link', 'set', f'vb{suffix}',
-                                                              'up'),
-             ('-n', a, 'link', 'set', 'lo', 'up'), ('-n', b, 'link', 'set', 'lo', 'up'),
-             ('-n', a, 'route', 'add', '224.0.0.0/4', 'dev', f'va{suffix}'),
-             ('-n', b, 'route', 'add', '224.0.0.0/4', 'dev', f'vb{suffix}')]
-    try:
-        for step in steps:
-            result = _netns(*step)
-            if result.returncode != 0:
-                pytest.skip(f'could not build the test network ({" ".join(step)}): '
-                            f'{result.stderr.strip()}')
-        yield a, b
-    finally:
-        _netns('netns', 'del', a)
-        _netns('netns', 'del', b)
+    with netns.two_hosts() as hosts:
+        yield hosts
 
 
 @pytest.mark.ros

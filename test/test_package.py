@@ -14,7 +14,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 #: The verbs of ``mpi08``: each is also an executable of ``ros2 run mpi08_ros``.
-EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull')
+EXECUTABLES = ('playback', 'convert', 'info', 'make_demo_take', 'preview', 'visual_hull',
+               'evaluate')
 #: Files installed to share/mpi08_ros/ (paths relative to the repository and the share directory).
 INSTALLED_DATA = ('config/playback.yaml', 'config/mpi08.rviz', 'config/foxglove_layout.json',
                   'launch/playback.launch.py')

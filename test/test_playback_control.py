@@ -8,6 +8,7 @@ published), never on a fixed sleep.
 from __future__ import annotations
 
 import json
+import struct
 import threading
 import time
 
@@ -88,6 +89,12 @@ def imu_listener(graph, take, *extra: str) -> tuple[Listener, str]:
     _, topics = make_topics(take)
     imu = '/mpi08/imu/upper_back'
     return Listener(graph, [t for t in topics if t[0] == imu or t[0] in extra]), imu
+
+
+def raw_stamp_ns(data: bytes) -> int:
+    """The header stamp of a serialised stamped message (after the 4-byte encapsulation)."""
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def frames_of(listener: Listener, topic: str, node: PlaybackNode) -> list[int]:
@@ -185,7 +192,8 @@ def test_topics_and_exclude_topics_select_as_ros2_bag_play_does(graph, play, tak
             if keep}
     assert kept == {f'/mpi08/imu/{s}' for s in take.sensors.names} | {
         '/mpi08/cam00/silhouette', '/mpi08/cam01/silhouette', '/mpi08/cam00/pose',
-        '/mpi08/cam01/pose'}
+        '/mpi08/cam01/pose', '/mpi08/cam00/silhouette/compressed',
+        '/mpi08/cam01/silhouette/compressed'}  # (glob's * also matches /)
     assert listener.wait_for(lambda r: len(r['/mpi08/cam01/silhouette']) == 5)
     assert listener.count('/mpi08/cam02/silhouette') == 0
     assert listener.count('/mpi08/cam00/camera_info') == 0
@@ -223,7 +231,9 @@ def test_a_subscriber_that_appears_mid_take_gets_every_frame_from_then_on(graph,
     _, topics = make_topics(take)
     late = Listener(graph, [t for t in topics if t[0] == '/mpi08/cam02/silhouette'])
     assert node.done.wait(30) and node.close() == 0
-    assert late.wait_for(lambda r: len(r['/mpi08/cam02/silhouette']) > 0)
+    last = node.origin_ns + (take.num_frames - 1) * FRAME_NS  # the last frame's stamp
+    assert late.wait_for(lambda r: bool(r['/mpi08/cam02/silhouette']) and
+                         raw_stamp_ns(r['/mpi08/cam02/silhouette'][-1][1]) == last)
     frames = frames_of(late, '/mpi08/cam02/silhouette', node)
     assert frames == list(range(frames[0], take.num_frames))  # from then on, none missed
     assert frames[0] >= 10
@@ -268,3 +278,69 @@ def test_the_cpu_line_names_only_the_phases_that_ran(graph, play, take):
     node = play(end_frame=3)
     assert node.done.wait(30) and node.close() == 0
     assert set(node.cpu_per_frame()) <= {'decode', 'publish'}
+
+
+# --- silhouette/compressed ----------------------------------------------------------------------
+
+def compressed_listener(graph, take, view: int = 1) -> tuple[Listener, str]:
+    from sensor_msgs.msg import CompressedImage
+
+    topic = f'/mpi08/cam{view:02d}/silhouette/compressed'
+    return Listener(graph, [(topic, CompressedImage, 'frame')]), topic
+
+
+def test_compressed_silhouettes_go_to_their_readers_and_decode_to_the_raw_mask(graph, play,
+                                                                              take):
+    import cv2
+
+    listener, topic = compressed_listener(graph, take)
+    node = play(wait_for_subscribers=1)
+    assert node.done.wait(30) and node.close() == 0
+    assert listener.wait_for(lambda r: len(r[topic]) == take.num_frames)
+    for frame, msg in enumerate(listener.messages(topic)):
+        assert msg.format == 'mono8; png compressed '
+        assert stamp_ns(msg) == node.origin_ns + frame * FRAME_NS
+        decoded = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_UNCHANGED)
+        np.testing.assert_array_equal(decoded, take.mask(1, frame))
+
+
+def test_no_png_is_made_without_a_reader_and_none_offered_with_compressed_off(graph, play,
+                                                                              take, monkeypatch):
+    from mpi08_ros.messages import png
+
+    encoded = []
+    original = png.Mono8Png.encode
+    monkeypatch.setattr(png.Mono8Png, 'encode',
+                        lambda self, mask: encoded.append(1) or original(self, mask))
+    listener, imu = imu_listener(graph, take, '/mpi08/cam00/silhouette')
+    node = play(end_frame=9, wait_for_subscribers=2)  # raw images read, no PNG reader
+    assert node.done.wait(30) and node.close() == 0
+    assert listener.wait_for(lambda r: len(r['/mpi08/cam00/silhouette']) == 10)
+    assert encoded == []  # the raw topic is unaffected, and no PNG was encoded
+    off = play(compressed=False, start_paused=True)
+    offered = {publisher.topic_name for publisher in off.publishers}
+    assert '/mpi08/cam00/silhouette' in offered
+    assert not any(name.endswith('/compressed') for name in offered)
+    assert off.close() == 0
+
+
+@pytest.mark.parametrize('record_images', ['raw', 'compressed', 'both'])
+def test_record_images_chooses_what_the_recording_holds(graph, play, take, tmp_path,
+                                                       record_images):
+    from mcap.reader import make_reader
+
+    out = tmp_path / 'live.mcap'
+    node = play(record=str(out), record_images=record_images, end_frame=4)
+    assert node.done.wait(30) and node.close() == 0
+    with open(out, 'rb') as stream:
+        summary = make_reader(stream).get_summary()
+    counts = summary.statistics.channel_message_counts
+    by_type: dict[str, int] = {}
+    for channel in summary.channels.values():
+        kind = summary.schemas[channel.schema_id].name
+        by_type[kind] = by_type.get(kind, 0) + counts.get(channel.id, 0)
+    views = len(take.views)
+    assert by_type.get('sensor_msgs/msg/Image', 0) == (0 if record_images == 'compressed'
+                                                       else 5 * views)
+    assert by_type.get('sensor_msgs/msg/CompressedImage', 0) == (0 if record_images == 'raw'
+                                                                 else 5 * views)

@@ -118,6 +118,8 @@ def _blocks() -> dict[str, Callable[[], str]]:
         'topics': topic_table,
         'playback-parameters': lambda: parameter_table(options.PLAYBACK_PARAMETERS),
         'visual-hull-parameters': lambda: parameter_table(options.VISUAL_HULL_PARAMETERS),
+        'evaluate-parameters': lambda: parameter_table(options.EVALUATE_OPTIONS),
+        'evaluate-flags': lambda: flag_table(_parser('evaluate')),
         'convert-flags': lambda: flag_table(_parser('convert')),
         'info-flags': lambda: flag_table(_parser('info')),
         'preview-flags': lambda: flag_table(_parser('preview')),

@@ -19,8 +19,9 @@ ROOMS: dict[str, tuple[str, tuple[str, ...], bool]] = {
                 'geometry of a whole take', ('foundation', 'geometry'), False),
     'demo': ('the synthetic demo take, its format writers and its cache',
              ('foundation', 'geometry', 'dataset'), False),
-    'scoring': ('pure scores of a tracker: inertial angles, offsets, failure runs, '
-                'silhouette IoU', ('foundation', 'geometry'), False),
+    'scoring': ('scores of a tracker against a take: inertial angles, offsets, failure '
+                'runs, silhouette IoU, the report and its plot', ('foundation', 'geometry',
+                                                                  'dataset'), False),
     'preview': ('the preview PNG (matplotlib\'s Agg canvas)',
                 ('foundation', 'geometry', 'dataset'), False),
     'messages': ('dataset <-> ROS messages, no node: names, topics and QoS roles, the stamp '

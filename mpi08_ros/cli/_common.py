@@ -91,11 +91,15 @@ def view_number(text: str) -> int:
 
 def add_array(parser: argparse.ArgumentParser, flag: str, *, metavar: str,
               element: Callable[[str], Any] = str, nonempty: bool = False,
-              **kwargs: Any) -> None:
-    """An array flag taking ``--flag A B C``, ``--flag A,B,C`` or a mix alike; each value
-    is converted by ``element`` (an argparse type: ArgumentTypeError -> exit 2)."""
+              keep_empty: bool = False, **kwargs: Any) -> None:
+    """Add an array flag taking ``--flag A B C``, ``--flag A,B,C`` or a mix alike.
+
+    Each value is converted by ``element`` (an argparse type: ArgumentTypeError -> exit 2).
+    With ``keep_empty``, an empty value (``''`` or ``A,,C``) is an entry of its own.
+    """
     def split(text: str) -> list[Any]:
-        return [element(part.strip()) for part in text.split(',') if part.strip()]
+        parts = [part.strip() for part in text.split(',')]
+        return [element(part) for part in parts if part or keep_empty]
     split.__name__ = getattr(element, '__name__', 'value')  # argparse names it in errors
 
     parser.add_argument(flag, nargs='+', type=split, action=_Flatten, metavar=metavar,
@@ -127,7 +131,7 @@ def add_option(parser: argparse.ArgumentParser, option: Option, **overrides: Any
         help_text = kwargs.pop('help') + ' (several: A B C or A,B,C)'
         add_array(parser, option.flag, metavar=option.metavar or 'VALUE',
                   element=view_number if option.kind == 'int_array' else str,
-                  help=help_text, **kwargs)
+                  keep_empty=option.per_sensor, help=help_text, **kwargs)
         return
     elif option.kind == 'int':
         kwargs['type'] = _checked(option, int)

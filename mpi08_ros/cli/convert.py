@@ -36,6 +36,7 @@ from mpi08_ros.cli._common import (
 from mpi08_ros.options import (
     COMPRESSION,
     END_FRAME,
+    IMAGES,
     MESH_FILE,
     PROJECTION_DIR,
     SENSOR_FILE,
@@ -66,6 +67,7 @@ def parser() -> argparse.ArgumentParser:
     add_options(p, STREAM_OPTIONS)
     add_options(p, (START_FRAME, END_FRAME))
     add_option(p, COMPRESSION)
+    add_option(p, IMAGES)
     p.add_argument('--stamp-origin', type=float, default=None, metavar='SECONDS',
                    help='header stamp of the first frame, seconds since 1970 '
                    '(default 1275350400 = 2010-06-01, fixed for reproducible files)')
@@ -125,7 +127,8 @@ def _convert_options(args: argparse.Namespace):
 
     origin = DEFAULT_ORIGIN_NS if args.stamp_origin is None else round(args.stamp_origin * 1e9)
     return ConvertOptions(start_frame=args.start_frame, end_frame=args.end_frame,
-                          compression=args.compression, stamp_origin_ns=origin,
+                          compression=args.compression, images=args.images,
+                          stamp_origin_ns=origin,
                           stream=stream_options(args))
 
 
@@ -172,8 +175,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 class _BatchDisplay:
-    """One overall bar on a terminal (frames, with takes done in its label), one line
-    per take on stdout, warnings and errors on stderr."""
+    """The progress display of a batch conversion, split between terminal, stdout and stderr.
+
+    One overall bar on a terminal (frames, with takes done in its label), one line per
+    take on stdout, warnings and errors on stderr.
+    """
 
     def __init__(self, listings, quiet: bool, frames_of) -> None:
         self.quiet = quiet

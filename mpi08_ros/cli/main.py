@@ -30,6 +30,8 @@ VERBS = {
     'visual_hull': ('visual_hull', 'carve each frame\'s visual hull from a playing stream (a '
                     'node)'),
     'make_demo_take': ('make_demo_take', 'write a small synthetic take in the real formats'),
+    'evaluate': ('evaluate', 'score a tracker against the IMUs and silhouettes, live (a node) or '
+                 'from its recording'),
 }
 
 
@@ -105,3 +107,8 @@ def visual_hull() -> None:
 def make_demo_take() -> None:
     """``make_demo_take``."""
     run_verb('make_demo_take')
+
+
+def evaluate() -> None:
+    """``evaluate``."""
+    run_verb('evaluate')

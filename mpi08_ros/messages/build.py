@@ -13,12 +13,13 @@ from __future__ import annotations
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, TransformStamped, Vector3
-from sensor_msgs.msg import CameraInfo, Image, Imu
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
 from std_msgs.msg import ColorRGBA, Header, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from mpi08_ros.dataset import Camera, Mesh, WorldConvention
 from mpi08_ros.dataset.world import matrix_to_quaternion_wxyz
+from mpi08_ros.messages.png import MONO8_PNG_FORMAT
 
 MESH_COLOR = (0.85, 0.65, 0.5, 1.0)
 CAMERA_COLOR = (0.2, 0.8, 0.3, 1.0)
@@ -81,6 +82,17 @@ def silhouette_message(mask: np.ndarray, stamp: Time, frame_id: str) -> Image:
                  encoding='mono8', is_bigendian=0, step=width, data=mask.tobytes())
 
 
+def compressed_silhouette_message(png_file: bytes, stamp: Time,
+                                  frame_id: str) -> CompressedImage:
+    """sensor_msgs/CompressedImage of a mask as PNG (``png_file``: the encoded file's bytes).
+
+    The message is the one image_transport's compressed transport would publish: its
+    ``format`` is :data:`~mpi08_ros.messages.png.MONO8_PNG_FORMAT`.
+    """
+    return CompressedImage(header=_header(stamp, frame_id), format=MONO8_PNG_FORMAT,
+                           data=png_file)
+
+
 def camera_pose(camera: Camera, world: WorldConvention) -> tuple[np.ndarray, np.ndarray]:
     """(position (3,) metres, orientation (w, x, y, z)) of the optical frame in the world."""
     position = world.points(camera.centre)
@@ -101,8 +113,11 @@ def camera_pose_message(camera: Camera, world: WorldConvention, stamp: Time,
 
 def transform_message(position, q_wxyz, stamp: Time, parent: str,
                       child: str) -> TransformStamped:
-    """geometry_msgs/TransformStamped parent -> child: child's origin (metres) and
-    orientation (w, x, y, z) in the parent frame."""
+    """geometry_msgs/TransformStamped from frame ``parent`` to frame ``child``.
+
+    It holds the child's origin (``position``, metres) and orientation (``q_wxyz``:
+    w, x, y, z) in the parent frame.
+    """
     msg = TransformStamped(header=_header(stamp, parent), child_frame_id=child)
     x, y, z = (float(c) for c in position)
     msg.transform.translation = Vector3(x=x, y=y, z=z)
@@ -118,8 +133,10 @@ def camera_transform_message(camera: Camera, world: WorldConvention, stamp: Time
 
 def frustum_corners(camera: Camera, width: int, height: int, world: WorldConvention,
                     depth_m: float = FRUSTUM_DEPTH_M) -> np.ndarray:
-    """(4, 3) world points (metres) of the image's corners -- the outer edges of the
-    corner pixels, clockwise from top-left -- at ``depth_m`` along the optical axis."""
+    """The image's corners at ``depth_m`` along the optical axis, as (4, 3) world points (metres).
+
+    The corners are the outer edges of the corner pixels, clockwise from top-left.
+    """
     pixels = np.array([[-0.5, -0.5, 1.0], [width - 0.5, -0.5, 1.0],
                        [width - 0.5, height - 0.5, 1.0], [-0.5, height - 0.5, 1.0]])
     rays = np.linalg.solve(camera.K, pixels.T).T  # optical frame, z = 1
@@ -129,10 +146,12 @@ def frustum_corners(camera: Camera, width: int, height: int, world: WorldConvent
 
 def camera_markers(cameras: dict[int, Camera], sizes: dict[int, tuple[int, int]],
                    world: WorldConvention, stamp: Time, world_frame: str) -> MarkerArray:
-    """visualization_msgs/MarkerArray of the rig in the world frame (no TF needed): per
-    camera a LINE_LIST frustum (ns ``mpi08_cameras/frustum``, id = view; apex at the
+    """visualization_msgs/MarkerArray of the camera rig in the world frame (no TF needed).
+
+    Per camera, a LINE_LIST frustum (ns ``mpi08_cameras/frustum``, id = view; apex at the
     camera centre, 0.5 m deep) and a TEXT_VIEW_FACING label ``cam<NN>`` at the centre
-    (ns ``mpi08_cameras/label``)."""
+    (ns ``mpi08_cameras/label``).
+    """
     markers = []
     for view, camera in sorted(cameras.items()):
         apex = world.points(camera.centre)
@@ -184,9 +203,11 @@ def mesh_marker(mesh: Mesh, world: WorldConvention, stamp: Time, world_frame: st
 
 def skeleton_markers(mesh: Mesh, world: WorldConvention, stamp: Time,
                      world_frame: str) -> MarkerArray:
-    """visualization_msgs/MarkerArray: a LINE_LIST of parent-child bones (id 0) and
-    a SPHERE_LIST of joints (id 1), metres. Bones to the unlisted root are not
-    drawn: the root's position is not in the file."""
+    """visualization_msgs/MarkerArray of the skeleton in the world frame (metres).
+
+    A LINE_LIST of parent-child bones (id 0) and a SPHERE_LIST of joints (id 1). Bones to
+    the unlisted root are not drawn: the root's position is not in the file.
+    """
     joints = world.points(mesh.joint_positions)
     bones = Marker(header=_header(stamp, world_frame), ns='mpi08_skeleton', id=0,
                    type=Marker.LINE_LIST, action=Marker.ADD, color=_color(BONE_COLOR))

@@ -328,6 +328,35 @@ class BlobTemplate:
         return np.frombuffer(buffer, dtype=np.uint8, count=self.length, offset=head)
 
 
+class TailTemplate:
+    """A stamped message ending in a ``uint8[]`` of any length (``CompressedImage.data``).
+
+    The bytes before the sequence are serialised once; each message is those bytes with
+    its stamp, the sequence's length, the payload and the wire padding.
+
+    Args:
+        msg: the message with ``field`` empty; ``field`` must be its last field.
+        field: the byte-sequence field.
+    """
+
+    __slots__ = ('_prefix',)
+
+    def __init__(self, msg: Any, field: str) -> None:
+        _check_stamped(msg)
+        names = list(type(msg).get_fields_and_field_types())
+        if names[-1] != field or len(getattr(msg, field)):
+            raise ValueError(f'{field} must be the last field of {type(msg).__name__} and empty')
+        data, offsets = serialize_marked(msg, [field])
+        self._prefix = bytearray(data[:offsets[field]])
+
+    def to_bytes(self, stamp_ns: int, payload: bytes) -> bytes:
+        """The message stamped ``stamp_ns`` (integer ns) with ``payload`` as its bytes."""
+        _pack_stamp(self._prefix, stamp_ns)
+        length = len(self._prefix) + 4 + len(payload)
+        return b''.join((self._prefix, _COUNT.pack(len(payload)), payload,
+                         bytes(wire_length(length) - length)))
+
+
 class SequenceTemplate:
     """A message whose only field is a sequence of stamped messages, encoded without its class.
 

@@ -72,6 +72,11 @@ def silhouette_topic(view: int) -> str:
     return f'mpi08/{camera_name(view)}/silhouette'
 
 
+def compressed_silhouette_topic(view: int) -> str:
+    """``mpi08/cam<NN>/silhouette/compressed``: image_transport's ``compressed`` transport."""
+    return silhouette_topic(view) + '/compressed'
+
+
 def pose_topic(view: int) -> str:
     """``mpi08/cam<NN>/pose``."""
     return f'mpi08/{camera_name(view)}/pose'

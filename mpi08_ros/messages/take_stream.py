@@ -22,12 +22,12 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import CameraInfo, Image, Imu
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, Imu
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from mpi08_ros.dataset import Take, frame_range
-from mpi08_ros.messages import build, cdr, names
+from mpi08_ros.messages import build, cdr, names, png
 from mpi08_ros.messages.description import describe_take
 from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS, frame_stamp_ns, time_msg
 from mpi08_ros.messages.topics import CLOCK, LATCHED, PER_FRAME, Topic
@@ -70,10 +70,13 @@ class _ViewTopics:
     view: int
     info_topic: int
     info: cdr.MessageTemplate
-    image_topic: int
+    image_topic: int | None  # the raw mask (sensor_msgs/Image); None when not streamed
     image: cdr.BlobTemplate
     height: int
     width: int
+    png_topic: int | None = None  # the mask as PNG (sensor_msgs/CompressedImage)
+    png_template: cdr.TailTemplate | None = None
+    encoder: png.Mono8Png | None = None
 
 
 class TakeStream:
@@ -87,6 +90,10 @@ class TakeStream:
             ``origin_ns + (p*N + f) / fps`` (see :mod:`.stamps`).
         publish_clock: include a ``/clock`` topic (one message before each frame).
         resolve: relative topic name -> the name subscribers see (for take_info).
+        raw_images: include each view's ``silhouette`` topic (sensor_msgs/Image, mono8).
+        compressed_images: include each view's ``silhouette/compressed`` topic
+            (sensor_msgs/CompressedImage, PNG, as image_transport's ``compressed``
+            transport carries it).
 
     Raises:
         OptionError: a frame range outside the take.
@@ -95,8 +102,11 @@ class TakeStream:
     def __init__(self, take: Take, options: StreamOptions | None = None, *,
                  start_frame: int = 0, end_frame: int = -1,
                  origin_ns: int = DEFAULT_ORIGIN_NS, publish_clock: bool = False,
-                 resolve: Callable[[str], str] = names.absolute) -> None:
+                 resolve: Callable[[str], str] = names.absolute, raw_images: bool = True,
+                 compressed_images: bool = False) -> None:
         self.take = take
+        self.raw_images = raw_images
+        self.compressed_images = compressed_images
         self.options = options or StreamOptions()
         self.frames = names.FrameIds.of(self.options)
         self.start, self.end = frame_range(take.num_frames, start_frame, end_frame)
@@ -106,6 +116,7 @@ class TakeStream:
         self.topics: list[Topic] = []
         self._index: dict[str, int] = {}
         self._scratch: dict[int, bytearray] = {}
+        self._masks: dict[int, np.ndarray] = {}  # per view, for a PNG without its raw image
         # (N, S, 4) x, y, z, w in the ROS world, for the whole take at once.
         self._quaternions = np.ascontiguousarray(build.xyzw(take.world.quaternions_wxyz(
             take.sensors.quaternions[:take.num_frames])))
@@ -135,13 +146,23 @@ class TakeStream:
             self.take.cameras[view], width, height, placeholder, frame_id))
         empty = build.silhouette_message(np.zeros((0, 0), np.uint8), placeholder, frame_id)
         empty.height, empty.width, empty.step = height, width, width
-        return _ViewTopics(
-            view=view, info_topic=self._add(names.camera_info_topic(view), CameraInfo, PER_FRAME),
-            info=info, image_topic=self._add(names.silhouette_topic(view), Image, PER_FRAME),
-            image=cdr.BlobTemplate(empty, 'data', height * width), height=height, width=width)
+        info_topic = self._add(names.camera_info_topic(view), CameraInfo, PER_FRAME)
+        image_topic = (self._add(names.silhouette_topic(view), Image, PER_FRAME)
+                       if self.raw_images else None)
+        png_topic = png_template = encoder = None
+        if self.compressed_images:
+            png_topic = self._add(names.compressed_silhouette_topic(view), CompressedImage,
+                                  PER_FRAME)
+            png_template = cdr.TailTemplate(build.compressed_silhouette_message(
+                b'', placeholder, frame_id), 'data')
+            encoder = png.Mono8Png(width, height)
+        return _ViewTopics(view=view, info_topic=info_topic, info=info, image_topic=image_topic,
+                           image=cdr.BlobTemplate(empty, 'data', height * width), height=height,
+                           width=width, png_topic=png_topic, png_template=png_template,
+                           encoder=encoder)
 
     def _imu_transforms(self, placeholder: Time) -> cdr.SequenceTemplate:
-        """world -> each IMU frame, at its joint's rest-pose position (metres)."""
+        """Transforms world -> each IMU frame, at its joint's rest-pose position (metres)."""
         positions = self.take.world.points(self.take.sensor_positions())
         transforms = [build.transform_message(position, (1.0, 0.0, 0.0, 0.0), placeholder,
                                                  self.frames.world, self.frames.imu(sensor))
@@ -179,8 +200,10 @@ class TakeStream:
                               self.frames_per_pass)
 
     def description(self) -> dict[str, Any]:
-        """The take_info content (and the MCAP ``mpi08`` record's); computed once (it
-        hashes every source file)."""
+        """The take_info content (and the MCAP ``mpi08`` record's), computed once.
+
+        Computing it hashes every source file, so later calls return the first result.
+        """
         if self._description is None:
             self._description = describe_take(
                 self.take, self.frames, first_frame=self.start, last_frame=self.end,
@@ -215,8 +238,9 @@ class TakeStream:
         return cdr.serialize(Clock(clock=time_msg(stamp_ns)))
 
     def frame_messages(self, index: int, loop_pass: int = 0) -> list[tuple[int, bytes]]:
-        """(topic index, CDR bytes) of every per-frame message of frame ``index``:
-        the IMUs in sensor order, /tf, then camera_info and silhouette per view.
+        """(topic index, CDR bytes) of every per-frame message of frame ``index``, in order.
+
+        The order is the IMUs in sensor order, /tf, then camera_info and silhouette per view.
 
         Not thread-safe: images are decoded into one reused buffer per topic
         before being copied out (a fresh 1 MB buffer per image costs page faults).
@@ -246,6 +270,8 @@ class TakeStream:
         decode it where it compresses it. With ``topics`` (topic indices), only those
         messages are made: a topic nobody reads costs nothing, its mask is not decoded.
         """
+        if topics is not None and not topics:
+            return  # nobody reads this frame: nothing to make
         stamp_ns = self.stamp_ns(index, loop_pass)
         quaternions = self._quaternions[index].tolist()
         for imu, quaternion in zip(self._imus, quaternions):
@@ -264,13 +290,36 @@ class TakeStream:
             if topics is None or view.info_topic in topics:
                 view.info.set_stamp(stamp_ns)
                 write(view.info_topic, view.info.to_bytes())
-            if topics is not None and view.image_topic not in topics:
-                continue
-            if defer is not None:
+            raw = view.image_topic is not None and (topics is None or view.image_topic in topics)
+            compressed = view.png_topic is not None and (topics is None or
+                                                         view.png_topic in topics)
+            if raw and defer is not None and not compressed:
+                assert view.image_topic is not None
                 defer(view.image_topic, view.image.size, self._image_fill(view, index, stamp_ns))
-                continue
-            with reserve(view.image_topic, view.image.size) as buffer:
-                self._fill_image(buffer, view, index, stamp_ns)
+            elif raw:
+                assert view.image_topic is not None
+                with reserve(view.image_topic, view.image.size) as buffer:
+                    pixels = view.image.fill(buffer, stamp_ns)
+                    mask = pixels.reshape(view.height, view.width)
+                    self.take.mask(view.view, index, out=mask)
+                    if compressed:
+                        self._write_png(write, view, mask, stamp_ns)
+                    del pixels, mask  # release the buffer before the memoryview is released
+            elif compressed:  # the PNG alone: decode into a scratch mask
+                self._write_png(write, view, self.take.mask(view.view, index, out=self._mask(
+                    view)), stamp_ns)
+
+    def _mask(self, view: _ViewTopics) -> np.ndarray:
+        buffer = self._masks.get(view.view)
+        if buffer is None:
+            buffer = self._masks[view.view] = np.empty((view.height, view.width), np.uint8)
+        return buffer
+
+    def _write_png(self, write: Write, view: _ViewTopics, mask: np.ndarray,
+                   stamp_ns: int) -> None:
+        assert view.png_topic is not None and view.png_template is not None
+        assert view.encoder is not None
+        write(view.png_topic, view.png_template.to_bytes(stamp_ns, view.encoder.encode(mask)))
 
     def _image_fill(self, view: _ViewTopics, index: int,
                     stamp_ns: int) -> Callable[[memoryview], None]:

@@ -57,9 +57,11 @@ class QosSpec:
 
 
 def qos_for(role: str, depth: int, type_name: str = '') -> QosSpec:
-    """The QoS a topic of ``role`` and type ``type_name`` is published with (and
-    re-offered by ros2 bag play); ``depth`` is the per-frame topics' history depth
-    (``qos_depth``), capped at :data:`IMAGE_DEPTH` for images."""
+    """The QoS a topic of ``role`` and type ``type_name`` is published with.
+
+    ros2 bag play re-offers the same QoS. ``depth`` is the per-frame topics' history
+    depth (``qos_depth``), capped at :data:`IMAGE_DEPTH` for images.
+    """
     if role == PER_FRAME:
         return QosSpec('reliable', 'volatile',
                        min(depth, IMAGE_DEPTH) if type_name in IMAGE_TYPES else depth)
@@ -151,6 +153,10 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
                    'every frame'),
     CatalogueEntry('mpi08/cam<NN>/silhouette', 'sensor_msgs/msg/Image', PER_FRAME,
                    'the mask, mono8, 255 = person, in the camera\'s optical frame'),
+    CatalogueEntry('mpi08/cam<NN>/silhouette/compressed', 'sensor_msgs/msg/CompressedImage',
+                   PER_FRAME, 'the same mask as PNG, format `mono8; png compressed ` (as '
+                   'image_transport\'s compressed transport), the same header; made only '
+                   'while read or recorded; with `compressed`'),
     CatalogueEntry('mpi08/cam<NN>/pose', 'geometry_msgs/msg/PoseStamped', LATCHED,
                    'the optical frame in the world frame, metres'),
     CatalogueEntry('mpi08/mesh', 'visualization_msgs/msg/Marker', LATCHED,
@@ -171,9 +177,10 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
 
 def select_topics(names: Sequence[Sequence[str]], include: Sequence[str],
                   exclude: Sequence[str]) -> list[bool]:
-    """Which topics a ``topics`` / ``exclude_topics`` selection keeps, as ``ros2 bag play
-    --topics / --exclude-topics`` do, with glob patterns (``fnmatch``: ``*`` also matches
-    ``/``).
+    """Which topics a ``topics`` / ``exclude_topics`` selection keeps (one bool per topic).
+
+    The selection works as ``ros2 bag play --topics / --exclude-topics`` do, with glob
+    patterns (``fnmatch``: ``*`` also matches ``/``).
 
     Args:
         names: per topic, the names it may be matched by (its relative name, and as the

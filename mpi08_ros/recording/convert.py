@@ -13,7 +13,14 @@ from mpi08_ros.messages import names
 from mpi08_ros.messages.description import as_metadata
 from mpi08_ros.messages.stamps import DEFAULT_ORIGIN_NS
 from mpi08_ros.messages.take_stream import TakeStream
-from mpi08_ros.options import COMPRESSION, END_FRAME, START_FRAME, StreamOptions, TakeOptions
+from mpi08_ros.options import (
+    COMPRESSION,
+    END_FRAME,
+    IMAGES,
+    START_FRAME,
+    StreamOptions,
+    TakeOptions,
+)
 from mpi08_ros.recording.recorder import (
     RecordingSummary,
     TakeRecorder,
@@ -29,6 +36,8 @@ class ConvertOptions:
     Attributes:
         start_frame, end_frame: inclusive frame range (-1 = the last frame).
         compression: chunk compression, ``zstd`` (default), ``lz4`` or ``none``.
+        images: which silhouettes: ``raw`` (sensor_msgs/Image, default), ``compressed``
+            (sensor_msgs/CompressedImage, PNG) or ``both``.
         stamp_origin_ns: header stamp of the first converted frame (fixed default,
             2010-06-01T00:00:00Z, so conversions are deterministic).
         stream: naming and QoS of the topics (as the node offers them).
@@ -45,6 +54,7 @@ class ConvertOptions:
     start_frame: int = START_FRAME.default
     end_frame: int = END_FRAME.default
     compression: str = COMPRESSION.default
+    images: str = IMAGES.default
     stamp_origin_ns: int = DEFAULT_ORIGIN_NS
     stream: StreamOptions = StreamOptions()
     chunk_crc: bool = True
@@ -60,10 +70,12 @@ _FILE_CHOICES = ('take', 'mesh_file', 'sensor_file', 'projection_dir', 'silhouet
 
 
 def output_options(take_options: TakeOptions, options: ConvertOptions) -> dict[str, Any]:
-    """Every option that shapes a conversion's bytes besides the choice of files, as
-    JSON-ready values: recorded as ``options`` in the file's ``mpi08`` metadata, so that
+    """Every option that shapes a conversion's bytes besides the choice of files, JSON-ready.
+
+    They are recorded as ``options`` in the file's ``mpi08`` metadata, so that
     ``convert --all`` can tell an up-to-date output (same files, same options) from a
-    stale one."""
+    stale one.
+    """
     record: dict[str, Any] = {}
     for field in fields(take_options):
         if field.name not in _FILE_CHOICES:
@@ -74,6 +86,8 @@ def output_options(take_options: TakeOptions, options: ConvertOptions) -> dict[s
                   compression=options.compression, stamp_origin_ns=options.stamp_origin_ns,
                   chunk_crc=options.chunk_crc, zstd_level=options.zstd_level,
                   chunk_size=options.chunk_size)
+    if options.images != IMAGES.default:  # the default is not written, so files converted
+        record['images'] = options.images  # before the option existed stay up to date
     return record
 
 
@@ -89,6 +103,12 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
     rule, :mod:`mpi08_ros.messages.stamps`); log time = publish time = that stamp.
 
     Args:
+        take: the loaded take to convert; its take options (``take.options``) go into
+            ``options`` of the metadata, and the output may not be one of its input files.
+        out_path: the MCAP file to write; it is written as ``<out_path>.partial`` beside
+            it and renamed when finished.
+        options: the frame range, images, stamp origin, topic naming and QoS, and MCAP
+            writer tuning (see :class:`ConvertOptions`).
         progress: called with the number of frames done after each frame.
 
     Raises:
@@ -97,8 +117,10 @@ def convert_take(take: Take, out_path: Path | str, options: ConvertOptions = Con
     """
     if options.stamp_origin_ns <= 0:
         raise OptionError('stamp_origin', 'must be after 1970 (stamps are never 0)')
+    images = IMAGES.check(options.images)
     stream = TakeStream(take, options.stream, start_frame=options.start_frame,
-                        end_frame=options.end_frame, origin_ns=options.stamp_origin_ns)
+                        end_frame=options.end_frame, origin_ns=options.stamp_origin_ns,
+                        raw_images=images != 'compressed', compressed_images=images != 'raw')
     topics = recorded_topics(stream.topics, [names.absolute(t.name) for t in stream.topics],
                              options.stream.qos_depth)
     first = stream.stamp_ns(stream.start)

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from mpi08_ros.options import (
+    COMPRESSED,
     DISABLE_KEYBOARD_CONTROLS,
     END_FRAME,
     LOOP,
@@ -24,6 +25,7 @@ from mpi08_ros.options import (
     RATE,
     RECORD,
     RECORD_COMPRESSION,
+    RECORD_IMAGES,
     START_FRAME,
     START_PAUSED,
     TAKE_DIR,
@@ -66,11 +68,15 @@ class PlaybackConfig:
     pace_timeout: float = PACE_TIMEOUT.default
     disable_keyboard_controls: bool = DISABLE_KEYBOARD_CONTROLS.default
     progress: bool = PROGRESS.default
+    compressed: bool = COMPRESSED.default
+    record_images: str = RECORD_IMAGES.default
 
 
 def config_from_values(values: Mapping[str, Any]) -> PlaybackConfig:
-    """A validated config from parameter values (missing ones take their defaults;
-    names that are not playback parameters, such as ``use_sim_time``, are ignored).
+    """A validated config from parameter values.
+
+    Missing ones take their defaults; names that are not playback parameters, such as
+    ``use_sim_time``, are ignored.
 
     Raises:
         OptionError: naming the first parameter whose value is not allowed.

@@ -88,6 +88,20 @@ STATUS_PERIOD_S = 0.25
 RATE_STEP = 1.1
 
 
+#: The image types by transport: what ``record_images`` chooses between.
+RAW_TYPE = 'sensor_msgs/msg/Image'
+COMPRESSED_TYPE = 'sensor_msgs/msg/CompressedImage'
+
+
+def _records(type_name: str, record_images: str) -> bool:
+    """Whether a topic of ``type_name`` is recorded with ``record_images``."""
+    if type_name == RAW_TYPE:
+        return record_images in ('raw', 'both')
+    if type_name == COMPRESSED_TYPE:
+        return record_images in ('compressed', 'both')
+    return True
+
+
 def name_os_thread(name: str) -> None:
     """Give the calling thread its OS name too (Python < 3.14 does not).
 
@@ -141,7 +155,8 @@ class PlaybackNode(Node):
             self.take, self.config.stream, start_frame=self.config.start_frame,
             end_frame=self.config.end_frame, publish_clock=self.config.publish_clock,
             origin_ns=origin_for(now_ns, max(self.config.start_frame, 0), self.take.fps),
-            resolve=self._resolve)
+            resolve=self._resolve,
+            compressed_images=self.config.compressed or self.config.record_images != 'raw')
         self.start_frame, self.end_frame = self.stream.start, self.stream.end
         self.origin_ns = self.stream.origin_ns
         topics = self.stream.topics
@@ -149,14 +164,20 @@ class PlaybackNode(Node):
         self.selected = select_topics(
             [(t.name, self._resolve(t.name), t.name.lstrip('/')) for t in topics],
             self.config.topics, self.config.exclude_topics)
+        #: Per topic: written to the recording (the selection, and ``record_images``).
+        self.recorded = [keep and _records(topic.type_name, self.config.record_images)
+                         for topic, keep in zip(topics, self.selected)]
+        offered = [keep and (self.config.compressed or topic.type_name != COMPRESSED_TYPE)
+                   for topic, keep in zip(topics, self.selected)]
         self._topic_publishers: list[SerializedPublisher | None] = [
             cast(SerializedPublisher, self.create_publisher(
                 topic.msg_class, topic.name, topic_profile(topic, self.config.stream.qos_depth),
                 publisher_class=SerializedPublisher))
-            if topic.msg_class is not None and keep else None
-            for topic, keep in zip(topics, self.selected)]
+            if topic.msg_class is not None and offer else None
+            for topic, offer in zip(topics, offered)]
         self._per_frame = [index for index, topic in enumerate(topics)
-                           if topic.role == PER_FRAME and self.selected[index]]
+                           if topic.role == PER_FRAME and (offered[index] or
+                                                           self.recorded[index])]
         self._say_what_tf_is_live()
 
         self._lock = threading.Lock()
@@ -192,6 +213,8 @@ class PlaybackNode(Node):
         self._pool = FramePool(self.stream, DECODE_AHEAD + 1 + (
             RECORD_BACKLOG if self._recorder is not None else 1))
         self._ahead: deque[DecodedFrame | Mpi08Error] = deque()
+        #: The topics worth making, as of the last frame published (or the start).
+        self._wanted: set[int] = set()
         self._order = self.scheduler.play_order()
         self._decode_seconds = 0.0  # a decaying maximum of the time one frame takes
         # Thread CPU seconds and frames, for the line logged at the end.
@@ -306,8 +329,10 @@ class PlaybackNode(Node):
         self._echoes.add(stamp_ns(header.stamp))
 
     def _changed(self) -> None:
-        """A command changed the state: ``~/status`` goes out at the playback thread's
-        next turn, which is now."""
+        """A command changed the state: ``~/status`` goes out at the playback thread's next turn.
+
+        That turn is now: the playback thread is woken.
+        """
         self._status_changed = True
         self._wake.set()
 
@@ -343,9 +368,12 @@ class PlaybackNode(Node):
         return paused
 
     def seek(self, frame: int) -> bool:
-        """Make ``frame`` (absolute, 0-based) the next one published, playing or paused, in
-        the current loop pass; it goes out within one frame period when playing. A frame
-        outside ``[start_frame, end_frame]`` is refused with one warning."""
+        """Make ``frame`` (absolute, 0-based) the next one published, playing or paused.
+
+        The frame is taken from the current loop pass; it goes out within one frame period
+        when playing. A frame outside ``[start_frame, end_frame]`` is refused (False) with
+        one warning.
+        """
         if not self.start_frame <= frame <= self.end_frame:
             self.get_logger().warning(
                 f'seek to frame {frame} refused: this playback has frames {self.start_frame}'
@@ -357,8 +385,11 @@ class PlaybackNode(Node):
         return True
 
     def burst(self, count: int) -> bool:
-        """While paused, publish the next ``count`` frames as fast as reliable delivery
-        allows, then stay paused (as ``ros2 bag play``'s burst). Refused when playing."""
+        """While paused, publish the next ``count`` frames as fast as reliable delivery allows.
+
+        Playback then stays paused (as ``ros2 bag play``'s burst). Refused (False, with one
+        warning) when playing.
+        """
         with self._lock:
             if not self.scheduler.paused:
                 refused = True
@@ -399,8 +430,10 @@ class PlaybackNode(Node):
         return True
 
     def change_rate(self, factor: float) -> None:
-        """Multiply the rate by ``factor`` (within its range), through the parameter, so
-        that ``ros2 param get`` shows it."""
+        """Multiply the rate by ``factor`` (within its range), through the parameter.
+
+        Going through the ``rate`` parameter means that ``ros2 param get`` shows it.
+        """
         rate = min(max(self.scheduler.rate * factor, RATE.minimum or 0.0),
                    RATE.maximum or float('inf'))
         self.set_parameters([Parameter(RATE.name, Parameter.Type.DOUBLE, float(rate))])
@@ -461,9 +494,12 @@ class PlaybackNode(Node):
     # --- ~/status ---------------------------------------------------------------------------
 
     def status(self) -> dict[str, Any]:
-        """What ``~/status`` says: ``frame`` (published last; None before the first),
-        ``paused``, ``rate``, ``loop_pass`` and ``stamp_ns`` of that frame, ``next_frame``
-        and ``state`` (``playing``, ``paused``, ``pacing``, ``finished``)."""
+        """What ``~/status`` says, as a dict.
+
+        Its keys: ``frame`` (published last; None before the first), ``paused``, ``rate``,
+        ``loop_pass`` and ``stamp_ns`` of that frame, ``next_frame`` and ``state``
+        (``playing``, ``paused``, ``pacing``, ``finished``).
+        """
         with self._lock:
             last = self._last
             scheduler = self.scheduler
@@ -515,7 +551,7 @@ class PlaybackNode(Node):
         resolved = [self._resolve(topic.name) for topic in self.stream.topics]
         every = recorded_topics(self.stream.topics, resolved, self.config.stream.qos_depth)
         topics: list[RecordedTopic | None] = [
-            topic if keep else None for topic, keep in zip(every, self.selected)]
+            topic if keep else None for topic, keep in zip(every, self.recorded)]
         self._recorder = TakeRecorder(
             path, topics, metadata=as_metadata(self.stream.description()),
             attachments=calibration_attachments(self.take),
@@ -567,14 +603,19 @@ class PlaybackNode(Node):
             self._record_queue.put((topic, data, self.get_clock().now().nanoseconds))
 
     def wanted_topics(self) -> set[int]:
-        """The per-frame topics (and /clock) worth making now: selected, and recorded or
-        read by a matched subscription."""
+        """The indices of the per-frame topics (and /clock) worth making now.
+
+        A topic is worth making when selected, and recorded or read by a matched
+        subscription.
+        """
         wanted = set()
         recording = self._recorder is not None
+        recorded = self.recorded
         publishers = self._topic_publishers
         for index in self._per_frame:
             publisher = publishers[index]
-            if recording or (publisher is not None and publisher.get_subscription_count()):
+            if (recording and recorded[index]) or (
+                    publisher is not None and publisher.get_subscription_count()):
                 wanted.add(index)
         clock = self.stream.clock_topic
         if clock is not None and self.selected[clock]:
@@ -584,7 +625,9 @@ class PlaybackNode(Node):
     def _publish_frame(self, frame: DecodedFrame) -> None:
         """Every message of a frame in order; then the frame goes to the recorder."""
         cpu = time.thread_time()
-        self._pool.complete(frame, self.wanted_topics())  # a reader that came meanwhile
+        self._wanted = self.wanted_topics()  # the frames decoded next are made for these
+        if self._wanted:
+            self._pool.complete(frame, self._wanted)  # a reader that came meanwhile
         if self._record_queue is not None:
             frame.log_time = self.get_clock().now().nanoseconds
         publishers = self._topic_publishers
@@ -628,6 +671,7 @@ class PlaybackNode(Node):
                 self._publish(topic, data)
             self._publish_status()
             self._wait_for_subscribers()
+            self._wanted = self.wanted_topics()
             self._decode_ahead(None)  # the first frames ready, so the start is not a burst
             with self._lock:  # the first frame is due now, not when the node was built
                 self.scheduler.restart_clock(time.monotonic())
@@ -653,8 +697,13 @@ class PlaybackNode(Node):
                 self._pool.discard(entry)
 
     def _take_commands(self) -> tuple[bool, bool]:
-        """Apply a pending seek; decide whether the next frame goes out now, not at its
-        deadline. Returns (stepping, bursting). Called with the lock held."""
+        """Apply a pending seek; decide whether the next frame goes out now, not at its deadline.
+
+        Called with the lock held.
+
+        Returns:
+            (stepping, bursting): whether the next frame is a step, or part of a burst.
+        """
         if self._seek_to is not None:
             self.scheduler.seek(self._seek_to, time.monotonic())
             self._seek_to = None
@@ -675,8 +724,10 @@ class PlaybackNode(Node):
         return False, False
 
     def _play_next(self) -> bool:
-        """Publish the next frame when it is due (or decode ahead, or wait a little);
-        False when done."""
+        """Publish the next frame when it is due (or decode ahead, or wait a little).
+
+        Returns False when done.
+        """
         if self._status_changed:
             self._publish_status()
         with self._lock:
@@ -737,8 +788,11 @@ class PlaybackNode(Node):
         return True
 
     def _wait_for_echo(self, item: PlayItem) -> None:
-        """Lock-step: hold the next frame until the tracker echoed this one's stamp (or
-        ``pace_timeout`` passed); ``rate`` stays the upper bound."""
+        """Lock-step: hold the next frame until the tracker echoed this one's stamp.
+
+        The wait ends at the latest after ``pace_timeout`` (seconds); ``rate`` stays the
+        upper bound.
+        """
         stamp = self.stream.stamp_ns(item.index, item.loop_pass)
         with self._lock:
             self._pacing = True
@@ -764,8 +818,11 @@ class PlaybackNode(Node):
                 f'the timeouts)')
 
     def _wait_for_acks_of_frame(self) -> None:
-        """A burst goes as fast as reliable delivery allows: each frame is acknowledged
-        by the subscribers (or BURST_ACK_TIMEOUT_S passes) before the next."""
+        """Wait until the subscribers acknowledged the frame just published, in a burst.
+
+        A burst goes as fast as reliable delivery allows: each frame is acknowledged by
+        the subscribers (or BURST_ACK_TIMEOUT_S passes) before the next.
+        """
         deadline = time.monotonic() + BURST_ACK_TIMEOUT_S
         for index in self._per_frame:
             publisher = self._topic_publishers[index]
@@ -777,9 +834,12 @@ class PlaybackNode(Node):
             publisher.wait_for_all_acked(Duration(seconds=remaining))
 
     def _decode_ahead(self, due: float | None) -> None:
-        """Decode the next frames while there is time before ``due`` (monotonic; None:
-        no deadline, e.g. paused). With none decoded yet, the next one is decoded anyway:
-        it is due first, so starting now makes it least late."""
+        """Decode the next frames while there is time before ``due``.
+
+        ``due`` is a :func:`time.monotonic` time in seconds (None: no deadline, e.g.
+        paused). With none decoded yet, the next one is decoded anyway: it is due first,
+        so starting now makes it least late.
+        """
         while len(self._ahead) < DECODE_AHEAD and not self._stop.is_set():
             if self._ahead and not isinstance(self._ahead[-1], DecodedFrame):
                 return  # a frame that cannot be decoded: raised when it is due
@@ -797,7 +857,7 @@ class PlaybackNode(Node):
         began, cpu = time.monotonic(), time.thread_time()
         try:
             frame = self._pool.decode(item, self._frame_users, self._stop,
-                                      topics=self.wanted_topics())
+                                      topics=self._wanted)
         except Mpi08Error as exc:  # the frames before it are still published
             self._ahead.append(exc)
             return False
@@ -838,8 +898,11 @@ class PlaybackNode(Node):
         return sum(p.get_subscription_count() for p in publishers if p is not None)
 
     def _ready(self, wanted: int) -> bool:
-        """``wanted`` subscriptions matched on the per-frame topics, and with lock-step,
-        the tracker's echo publisher matched too (or its first echo could be lost)."""
+        """Whether ``wanted`` subscriptions matched on the per-frame topics.
+
+        With lock-step, the tracker's echo publisher must be matched too (or its first
+        echo could be lost).
+        """
         paced = self._pace_subscription is None or \
             self._pace_subscription.get_publisher_count() > 0
         return paced and self.matched_subscriptions() >= wanted

@@ -1,0 +1,1 @@
+"""The ``evaluate`` node: a tracker scored live against the take playback plays."""
