@@ -248,7 +248,9 @@ def bench_live(take_dir: Path) -> tuple[list[str], list[Run]]:
 
 
 #: Node CPU goals at rate 1 (% of one core) by what is consumed (issue 17: lazy work).
-GOALS_LAZY = {'no subscriber': 2.0, 'one IMU-only subscriber': 4.0, 'one full subscriber': 25.0}
+GOALS_LAZY = {'no subscriber': 2.0, 'one IMU-only subscriber': 4.0, 'one full subscriber': 25.0,
+              # issue 20: PNG encoding of 8 views in the playback thread's budget
+              'compressed, all 8 views': 40.0}
 
 
 def bench_lazy(take_dir: Path) -> list[str]:
@@ -256,9 +258,13 @@ def bench_lazy(take_dir: Path) -> list[str]:
     is neither decoded, serialised nor published)."""
     rows = ['7. only what is consumed costs: node CPU at rate 1, 400 frames of 8 x 1004^2 '
             '(figure, then goal)']
-    for label, topics in (('no subscriber', None), ('one IMU-only subscriber', ['imu']),
-                          ('one full subscriber', [])):
-        run = play(take_dir, rate=1.0, end_frame=399, topics=topics)
+    for label, topics, options in (('no subscriber', None, ()),
+                                   ('one IMU-only subscriber', ['imu'], ()),
+                                   ('one full subscriber', [], ()),
+                                   ('compressed, all 8 views', ['silhouette/compressed'],
+                                    ('--compressed',))):
+        run = play(take_dir, rate=1.0, end_frame=399, topics=topics,
+                   subscriber_options=options)
         goal = GOALS_LAZY[label]
         rows.append(f'  {label:<24} node CPU {run.cpu_percent():5.1f} %, {run.fps:.2f} fps, '
                     f'lost {run.lost}  (goal: <= {goal:g} %: '

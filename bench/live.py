@@ -189,10 +189,16 @@ class Subscriber:
         assert self.process.stdin and self.process.stdout and self.process.stderr
         self._stdin, self._stdout, self._stderr = (self.process.stdin, self.process.stdout,
                                                    self.process.stderr)
+        # Fast DDS logs its errors on stdout (e.g. a shared-memory port a killed process left
+        # locked: it then uses another); they are not the subscriber's lines.
+        logged = []
         line = self._stdout.readline()
-        if not line.startswith('{'):
+        while line and not line.startswith('{'):
+            logged.append(line)
+            line = self._stdout.readline()
+        if not line:
             self.kill()
-            raise RuntimeError(f'subscriber failed: {line}{self._stderr.read()}')
+            raise RuntimeError(f'subscriber failed: {"".join(logged)}{self._stderr.read()}')
         self.subscriptions = json.loads(line)['subscriptions']
         self.first = threading.Event()  # its first message arrived
         self._lines: list[str] = []
@@ -213,7 +219,7 @@ class Subscriber:
             self._stdin.flush()
         self.process.wait(timeout)
         self._reader.join(10)
-        lines = [line for line in self._lines if line.strip()]
+        lines = [line for line in self._lines if line.startswith('{')]
         if self.process.returncode != 0 or not lines:
             raise RuntimeError(f'subscriber failed: {self._stderr.read()}')
         return json.loads(lines[-1])
@@ -229,7 +235,8 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
          topics: list[str] | None = None, slow: float = 0.0, freeze_subscriber: bool = False,
          stall: tuple[float, float] | None = None, stall_once: tuple[float, float] | None = None,
          params: dict | None = None, sample_period: float = 0.1,
-         on_sample=None, env: dict | None = None) -> Run:
+         on_sample=None, env: dict | None = None,
+         subscriber_options: tuple[str, ...] = ()) -> Run:
     """Play ``take_dir`` in a ``playback`` process and measure it.
 
     Args:
@@ -247,13 +254,15 @@ def play(take_dir: Path, *, rate: float = 1.0, end_frame: int = -1, loop: bool =
         params: more node parameters.
         on_sample: called with each :class:`Sample` (e.g. to print progress).
         env: more environment variables for the node.
+        subscriber_options: more flags of ``bench/subscriber.py`` (``--compressed``).
     """
     extra, env = env or {}, ros_env()
     expected = 0 if loop or duration else end_frame + 1 if end_frame >= 0 else 0
     stop_after = duration
     subscriber = None
     if topics is not None:
-        subscriber = Subscriber(env, take_dir, expected, topics, slow)
+        subscriber = Subscriber(env, take_dir, expected, topics, slow,
+                                options=subscriber_options)
     args = [MPI08, 'playback', '--ros-args', '-p', f'take_dir:={take_dir}',
             '-p', f'rate:={float(rate)!r}', '-p', f'end_frame:={end_frame}']
     if loop:

@@ -8,6 +8,7 @@ fixed sleep nor the subscriber's view of the graph.
 from __future__ import annotations
 
 import itertools
+import json
 import signal
 import subprocess
 import sys
@@ -79,6 +80,27 @@ class NodeProcess:
             self.process.wait(10)
         self._out.close()
         self._err.close()
+
+
+def child_line(process: subprocess.Popen, prefix: str = '{') -> str:
+    """The next line a child process writes of its own (starting with ``prefix``).
+
+    Fast DDS logs its errors on stdout too, e.g. "Failed init_port ...: open_and_lock_file
+    failed" when the shared-memory port it tried is held by another participant (it then
+    takes another): such lines are not the child's and are skipped.
+    """
+    logged = []
+    for line in process.stdout:
+        if line.startswith(prefix):
+            return line
+        logged.append(line)
+    stderr = process.stderr.read() if process.stderr else ''
+    raise AssertionError(f'the process ended before its line: {"".join(logged)}{stderr}')
+
+
+def child_json(process: subprocess.Popen) -> dict:
+    """The next JSON line of a child process (see :func:`child_line`)."""
+    return json.loads(child_line(process))
 
 
 def frame_qos(depth: int = 2000) -> QoSProfile:

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from mpi08_ros import open_take
 
-from ros_helpers import MPI08, Listener, NodeProcess
+from ros_helpers import MPI08, Listener, NodeProcess, child_line
 
 pytestmark = [pytest.mark.ros]
 TRACKER = Path(__file__).resolve().parents[1] / 'docs' / 'examples' / 'noisy_imu_tracker.py'
@@ -25,8 +25,7 @@ TRACKER = Path(__file__).resolve().parents[1] / 'docs' / 'examples' / 'noisy_imu
 def tracker(env: dict, take_dir: Path, *args: str) -> subprocess.Popen:
     process = subprocess.Popen([sys.executable, str(TRACKER), str(take_dir), *args], env=env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = process.stdout.readline()  # once every output of it has a subscriber
-    assert line.startswith('{"ready"'), line + process.stderr.read()
+    child_line(process, '{"ready"')  # once every output of it has a subscriber
     return process
 
 

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from mpi08_ros.demo.synthetic import small_options, write_demo_take
 
 import netns
-from ros_helpers import BIN, NodeProcess
+from ros_helpers import BIN, NodeProcess, child_json, child_line
 
 MPI08 = str(BIN / 'mpi08')
 
@@ -94,7 +94,7 @@ def subscribers(env, take_dir, frames, *topic_lists):
                                    *topics], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                   env=env, text=True) for topics in topic_lists]
     for process in processes:
-        ready = json.loads(process.stdout.readline())
+        ready = child_json(process)
         assert ready['ready']
         process.subscriptions = ready['subscriptions']
     return processes
@@ -131,12 +131,12 @@ def test_a_slow_or_frozen_subscriber_does_not_stall_the_others(ros_env, tmp_path
                                   ['imu', 'cam00', 'cam01'])
     node = None
     try:
-        assert stuck.stdout.readline().strip() == 'ready'
+        assert child_line(stuck, 'ready').strip() == 'ready'
         # Every subscription of the three is matched by the node before the first frame.
         wanted = 1 + frozen.subscriptions + healthy.subscriptions
         node = NodeProcess(ros_env, tmp_path, take_dir=take_dir, wait_for_subscribers=wanted)
         # Mid-take: freeze a subscriber that was receiving.
-        assert json.loads(frozen.stdout.readline()) == {'first': True}
+        assert child_json(frozen) == {'first': True}
         os.kill(frozen.pid, signal.SIGSTOP)
         assert node.wait(60) == 0, node.log
         counts = report(healthy)['counts']
@@ -192,7 +192,7 @@ def test_every_frame_reaches_a_subscriber_on_another_host(two_hosts, small_dir, 
     listener = subprocess.Popen(['ip', 'netns', 'exec', subscriber_host, sys.executable,
                                  str(SUBSCRIBER), str(small_dir), '24'],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
-    ready = json.loads(listener.stdout.readline())
+    ready = child_json(listener)
     node = subprocess.run(['ip', 'netns', 'exec', publisher_host, MPI08, 'playback',
                            '--ros-args', '-p', f'take_dir:={small_dir}', '-p',
                            f'wait_for_subscribers:={ready["subscriptions"]}'], env=env,

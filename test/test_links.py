@@ -23,7 +23,7 @@ import pytest
 from mpi08_ros.demo.synthetic import DemoOptions, small_options, write_demo_take
 
 import netns
-from ros_helpers import MPI08, NodeProcess
+from ros_helpers import MPI08, NodeProcess, child_json
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[1]
@@ -43,7 +43,7 @@ def subscriber(env: dict, take_dir: Path, frames: int, *topics: str, options=(),
                                 str(frames), *topics, *options], stdin=subprocess.PIPE,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                                text=True)
-    ready = json.loads(process.stdout.readline())
+    ready = child_json(process)
     return process, ready['subscriptions']
 
 
@@ -116,7 +116,7 @@ def test_a_frozen_subscriber_does_not_stall_playback(ros_env, tmp_path):
     try:
         node = NodeProcess(ros_env, tmp_path, take_dir=take,
                            wait_for_subscribers=subscriptions + frozen_subscriptions)
-        assert json.loads(frozen.stdout.readline()) == {'first': True}
+        assert child_json(frozen) == {'first': True}
         os.kill(frozen.pid, signal.SIGSTOP)
         assert node.wait(120) == 0, node.log
         # The node's own measure from the first frame to the last (its wait at the end for
