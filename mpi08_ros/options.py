@@ -296,8 +296,7 @@ MESH_TOPIC = Option('mesh_topic', 'string', '', 'the tracker\'s body as a '
                     'visualization_msgs/msg/Marker TRIANGLE_LIST (world frame, metres), scored '
                     'against the silhouettes; empty = none', pattern=f'(?:{TOPIC_NAME})?')
 IOU_STEP = Option('iou_step', 'int', 2, 'silhouette scores sample every n-th pixel row and '
-                  'column (1 = every pixel; the IoU changes by a fraction of a percent, the '
-                  'cost by n^2)', minimum=1, maximum=64)
+                  'column (1 = every pixel; the cost falls by n^2)', minimum=1, maximum=64)
 REPORT = Option('report', 'string', '', 'write the report (JSON) to this file at the end; '
                 'empty = none')
 PLOT = Option('plot', 'string', '', 'write one PNG of the errors over the frames (failure runs '

@@ -250,3 +250,52 @@ def test_a_body_where_the_person_is_covers_the_silhouettes_and_one_20_cm_off_doe
     shifted = np.mean([v['mean_iou'] for v in reports['shifted']['views']])
     assert hull >= 0.8 and shifted < 0.5, (hull, shifted)
     assert all(v['mean_recall'] > 0.95 for v in reports['hull']['views'])  # a hull covers
+
+
+def test_a_body_alone_needs_no_tf_and_a_stamp_of_no_frame_is_not_scored(take_dir, truth,
+                                                                        tmp_path):
+    """A silhouette-only tracker records no /tf: scored with the default options. A value
+    stamped off the stream (a wall clock against the stream's origin, /tf_static's zero) names
+    no frame: it is counted, never scored as some frame's value."""
+    take = truth.take
+    points = np.zeros((4, 3))
+    body = Recording(tmp_path / 'body.mcap')
+    for frame in range(3):
+        body.cloud('/tracker/cloud', frame, take.fps, points)
+    report = report_of(take_dir, body.close(), '--cloud-topic', 'tracker/cloud')
+    assert report['frames_scored'] == 3 and report['views']
+    wall = Recording(tmp_path / 'wall.mcap')
+    wall.take_info({'take': take.take_id, 'stamp_origin_ns': DEFAULT_ORIGIN_NS,
+                    'first_frame': 0, 'last_frame': take.num_frames - 1})
+    half = frame_stamp_ns(0, 1, take.fps) // 2  # between two frames' stamps
+    wall.transforms(take.fps, range(3), truth.sensors, lambda f, s: truth.imu_xyzw[f, s])
+    wall.close()
+    # The same recording with every stamp moved half a frame: no value names a frame.
+    moved = Recording(tmp_path / 'moved.mcap')
+    moved.take_info({'take': take.take_id, 'stamp_origin_ns': DEFAULT_ORIGIN_NS + half,
+                     'first_frame': 0, 'last_frame': take.num_frames - 1})
+    moved.transforms(take.fps, range(3), truth.sensors, lambda f, s: truth.imu_xyzw[f, s])
+    result = evaluate(take_dir, moved.close())
+    assert result.returncode == 1 and result.stderr.count('\n') == 1, result.stderr
+    assert 'stamps name no frame of the stream' in result.stderr
+    assert report_of(take_dir, wall.path)['frames_scored'] == 3
+
+
+def test_a_topic_of_another_type_or_a_damaged_file_is_one_line(take_dir, truth, tmp_path):
+    take = truth.take
+    wrong = Recording(tmp_path / 'wrong.mcap')
+    wrong.write('/tracker/cloud', 'std_msgs/msg/String', {'data': 'not a cloud'})
+    result = evaluate(take_dir, wrong.close(), '--cloud-topic', 'tracker/cloud')
+    assert result.returncode == 1 and result.stderr.count('\n') == 1, result.stderr
+    assert 'topic /tracker/cloud is std_msgs/msg/String, not sensor_msgs/msg/PointCloud2' \
+        in result.stderr
+    good = Recording(tmp_path / 'good.mcap')
+    good.transforms(take.fps, range(40), truth.sensors, lambda f, s: truth.imu_xyzw[f, s])
+    data = bytearray(good.close().read_bytes())
+    damaged = tmp_path / 'damaged.mcap'
+    middle = len(data) // 2
+    data[middle:middle + 64] = bytes(64)  # a run of zeros inside the data section
+    damaged.write_bytes(bytes(data))
+    result = evaluate(take_dir, damaged)
+    assert result.returncode == 1 and 'Traceback' not in result.stderr, result.stderr
+    assert result.stderr.count('\n') == 1 and str(damaged) in result.stderr

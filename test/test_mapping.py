@@ -117,7 +117,14 @@ def test_stamps_are_exact_integer_nanoseconds_and_name_their_frame():
     for frame, loop_pass in ((10, 0), (39, 0), (10, 1), (25, 3)):
         stamp = stamps.frame_stamp_ns(origin, frame, 40.0, loop_pass, 30)
         assert stamps.frame_of(stamp, origin, 40.0, 10, 39) == frame
+        # frame_at: the same frame for a stamp within 1 ms of it, none between frames
+        assert stamps.frame_at(stamp + 900_000, origin, 40.0, 10, 39) == frame
+        assert stamps.frame_at(stamp + 12_500_000, origin, 40.0, 10, 39) is None
     assert stamps.origin_for(5_000, 2, 40.0) == 5_000 - 50_000_000
+    # before the first frame's stamp (pass 0): no frame, where frame_of wraps
+    before = stamps.frame_stamp_ns(origin, 9, 40.0)
+    assert stamps.frame_at(before, origin, 40.0, 10, 39) is None
+    assert stamps.frame_at(0, origin, 40.0, 10, 39) is None
 
 
 def test_names():

@@ -36,7 +36,8 @@ parser.add_argument('--seed', type=int, default=0)
 parser.add_argument('--frames', type=int, default=0, help='exit after this many frames')
 parser.add_argument('--tf', action='store_true', help='publish /tf instead of pose topics')
 parser.add_argument('--prefix', default='mpi08_', help='the stream\'s frame_prefix')
-parser.add_argument('--world', default='world', help='the stream\'s world_frame')
+parser.add_argument('--world', default='mpi08_world',
+                    help='the stream\'s world frame (world_frame, else <frame_prefix>world)')
 args = parser.parse_args()
 
 sensors = list(open_take(args.take_dir).sensors.names)
@@ -70,7 +71,7 @@ def on_imu(sensor: int):
         if args.tf:
             out = TransformStamped()
             out.header.stamp = imu.header.stamp
-            out.header.frame_id = f'{args.prefix}{args.world}'
+            out.header.frame_id = args.world
             out.child_frame_id = f'{args.prefix}trk_{sensors[sensor]}'
             rotation = out.transform.rotation
         else:

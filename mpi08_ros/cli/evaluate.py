@@ -82,7 +82,7 @@ def _origin(args: argparse.Namespace, recording: Any, take: Any, options: Any) -
 def evaluate_recording(args: argparse.Namespace):
     """The evaluation of the recording ``args.tracker`` (see :func:`run`)."""
     from mpi08_ros.messages.names import FrameIds
-    from mpi08_ros.messages.stamps import frame_of
+    from mpi08_ros.messages.stamps import frame_at
     from mpi08_ros.options import EvaluateOptions
     from mpi08_ros.recording.tracker import read_tracker_recording
     from mpi08_ros.scoring.evaluation import Evaluation, GroundTruth
@@ -101,37 +101,59 @@ def evaluate_recording(args: argparse.Namespace):
                             failure_deg=options.failure_deg, iou_step=options.iou_step)
     reference = options.reference_frame or frames_ids.world
 
-    def frame(stamp_ns: int) -> int:
-        return frame_of(stamp_ns, origin, take.fps, first, last)
+    off_stream = 0  # values whose stamp names no frame of the stream
+
+    def frame(stamp_ns: int) -> int | None:
+        nonlocal off_stream
+        found_frame = frame_at(stamp_ns, origin, take.fps, first, last)
+        off_stream += found_frame is None
+        return found_frame
     found: list[int] = [0] * len(truth.sensors)
     if options.pose_topics:
         for sensor, topic in enumerate(options.pose_topics):
             for value in recording.poses.get(_absolute(topic), []):
-                scored = evaluation.add_orientation(sensor, frame(value.stamp_ns), value.xyzw)
-                found[sensor] += scored is not None
+                at = frame(value.stamp_ns)
+                if at is not None:
+                    found[sensor] += evaluation.add_orientation(sensor, at, value.xyzw) \
+                        is not None
     else:
         index = {name: sensor for sensor, name in enumerate(sensor_frames) if name}
         for value in recording.transforms:
             child = index.get(value.child)
             if child is not None and value.parent == reference:
-                scored = evaluation.add_orientation(child, frame(value.stamp_ns), value.xyzw)
-                found[child] += scored is not None
-        _check_frames_found(recording, sensor_frames, found, reference)
+                at = frame(value.stamp_ns)
+                if at is not None:
+                    found[child] += evaluation.add_orientation(child, at, value.xyzw) \
+                        is not None
+        if not recording.clouds and not recording.meshes:  # a body alone needs no /tf
+            _check_frames_found(recording, sensor_frames, reference)
     signals.checkpoint()
+    bodies = 0
     for stamp, points, _ in recording.clouds:
-        evaluation.add_points(frame(stamp), points)
+        at = frame(stamp)
+        if at is not None:
+            bodies += evaluation.add_points(at, points) is not None
         signals.checkpoint()  # scoring a body costs: a stop asked for ends it here
     for stamp, vertices, _ in recording.meshes:
         import numpy as np
 
-        faces = np.arange(len(vertices) // 3 * 3).reshape(-1, 3)
-        evaluation.add_mesh(frame(stamp), vertices, faces)
+        at = frame(stamp)
+        if at is not None:
+            faces = np.arange(len(vertices) // 3 * 3).reshape(-1, 3)
+            bodies += evaluation.add_mesh(at, vertices, faces) is not None
         signals.checkpoint()
-    if not any(found) and not recording.clouds and not recording.meshes:
+    if not any(found) and not bodies:
+        source = (', from its mpi08/take_info' if recording.take_info else
+                  ': record mpi08/take_info with the tracker, or give --stamp-origin')
+        why = (f'; {off_stream} stamps name no frame of the stream (origin {origin} ns'
+               f'{source})' if off_stream else '')
         raise InputError(recording.path, f'holds no value of the tracker for frames '
                          f'{first}..{last} of {take.take_id} (looked for '
                          f'{"the pose topics" if options.pose_topics else "/tf"} and the body '
-                         f'topic)')
+                         f'topic{why})')
+    if off_stream:
+        print(f'warning: {recording.path}: {off_stream} stamps name no frame of the stream '
+              f'(not scored)', file=sys.stderr)
     return evaluation
 
 
@@ -141,7 +163,7 @@ def _absolute(topic: str) -> str:
     return topic if topic.startswith('/') else names.absolute(topic)
 
 
-def _check_frames_found(recording: Any, sensor_frames: tuple[str, ...], found: list[int],
+def _check_frames_found(recording: Any, sensor_frames: tuple[str, ...],
                         reference: str) -> None:
     """Refuse a recording in which a sensor frame never appears in /tf under ``reference``.
 
@@ -151,7 +173,8 @@ def _check_frames_found(recording: Any, sensor_frames: tuple[str, ...], found: l
     Raises:
         InputError: a sensor frame that ``recording`` never holds under ``reference``.
     """
-    missing = [name for name, count in zip(sensor_frames, found) if name and not count]
+    held = {t.child for t in recording.transforms if t.parent == reference}
+    missing = [name for name in sensor_frames if name and name not in held]
     if not missing:
         return
     seen = sorted({f'{t.parent} -> {t.child}' for t in recording.transforms})

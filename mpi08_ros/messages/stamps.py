@@ -54,6 +54,26 @@ def frame_of(stamp_ns: int, origin_ns: int, fps: float, first_frame: int,
     return first_frame + (count - first_frame) % frames
 
 
+#: How far a stamp may be from a frame's stamp and still name it (ns): a tracker echoes the
+#: frame's header, or computes the stamp in floating point.
+STAMP_TOLERANCE_NS = 1_000_000
+
+
+def frame_at(stamp_ns: int, origin_ns: int, fps: float, first_frame: int, last_frame: int,
+             tolerance_ns: int = STAMP_TOLERANCE_NS) -> int | None:
+    """The frame a stamp names, or None when it names none.
+
+    Unlike :func:`frame_of`, which maps any stamp into the played range, a stamp before the
+    first frame's stamp (``/tf_static``'s zero, a wall clock against another origin) or more
+    than ``tolerance_ns`` from every frame's stamp names no frame.
+    """
+    count = round((stamp_ns - origin_ns) * fps / NS_PER_S)
+    if count < first_frame or abs(stamp_ns - origin_ns - frame_offset_ns(count, fps)) > \
+            tolerance_ns:
+        return None
+    return frame_of(stamp_ns, origin_ns, fps, first_frame, last_frame)
+
+
 def time_msg(stamp_ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
     sec, nanosec = divmod(int(stamp_ns), NS_PER_S)

@@ -194,6 +194,15 @@ class Evaluation:
             self.silhouettes_scored = True
         return float(np.mean([iou for iou, _, _ in scores.values()]))
 
+    def frame_means(self, frame: int) -> tuple[float, float, float] | None:
+        """Mean IoU, precision and recall over the views at ``frame`` (None if not scored)."""
+        with self._lock:
+            scores = [by_frame[frame] for by_frame in self._views.values() if frame in by_frame]
+        if not scores:
+            return None
+        iou, precision, recall = np.mean(np.asarray(scores, dtype=np.float64), axis=0)
+        return float(iou), float(precision), float(recall)
+
     def sensor_scores(self) -> list[SensorScore]:
         """The scores of the sensors with a frame name, in sensor order."""
         scores = []

@@ -30,7 +30,7 @@ from mpi08_ros.dataset import Take, open_take
 from mpi08_ros.errors import Mpi08Error
 from mpi08_ros.messages import names
 from mpi08_ros.messages.read import MessageError, cloud_points, marker_points, stamp_ns
-from mpi08_ros.messages.stamps import frame_of, time_msg
+from mpi08_ros.messages.stamps import frame_at, time_msg
 from mpi08_ros.messages.topics import LATCHED, PER_FRAME
 from mpi08_ros.options import (
     EVALUATE_PARAMETERS,
@@ -52,9 +52,11 @@ except ImportError:  # pragma: no cover - depends on the installation
 NODE_NAME = 'mpi08_evaluate'
 #: Where the per-frame scores go (relative: ``__ns`` and remapping work).
 EVALUATION_TOPIC = 'mpi08/evaluation'
-#: Bodies waiting to be scored (each a cloud or a mesh) before the oldest is dropped and
-#: counted: what bounds the worker's backlog.
-BODY_BACKLOG = 1000
+#: Bodies waiting to be scored (each a cloud or a mesh); one that arrives beyond them is
+#: dropped and counted: what bounds the worker's backlog and its memory.
+BODY_BACKLOG = 200
+#: Tracker orientations kept while take_info has not arrived; more are dropped and counted.
+EARLY_BACKLOG = 10_000
 
 
 class EvaluateNode(Node):
@@ -95,6 +97,8 @@ class EvaluateNode(Node):
         self._lock = threading.Lock()
         self._bodies: queue.Queue = queue.Queue(maxsize=BODY_BACKLOG)
         self.dropped_bodies = 0
+        self.off_stream = 0  # values whose stamp named no frame of the stream
+        self.dropped_early = 0  # values beyond EARLY_BACKLOG before take_info
         self._worker = threading.Thread(target=self._score_bodies, name='evaluate',
                                         daemon=True)
         depth = 100
@@ -175,16 +179,26 @@ class EvaluateNode(Node):
         for replay in early:
             replay()
 
-    def _frame(self, stamp: int) -> int:
+    def _frame(self, stamp: int) -> int | None:
+        """The frame ``stamp`` names; None (counted, warned once) when it names none."""
         truth = self.evaluation.truth
-        return frame_of(stamp, self.origin_ns, self.take.fps, truth.first_frame,
-                        truth.last_frame)
+        frame = frame_at(stamp, self.origin_ns, self.take.fps, truth.first_frame,
+                         truth.last_frame)
+        if frame is None:
+            self.off_stream += 1
+            self.get_logger().warning(
+                f'a stamp ({stamp} ns) names no frame of the stream: a tracker publishes with '
+                f'the stamp of the frame it scores (such values are counted, not scored)',
+                once=True)
+        return frame
 
     def _when_ready(self, action: Callable[[], None]) -> None:
         with self._lock:
             if self.evaluation is None:
-                if len(self._early) < 10_000:
+                if len(self._early) < EARLY_BACKLOG:
                     self._early.append(action)
+                else:
+                    self.dropped_early += 1
                 return
         action()
 
@@ -211,6 +225,8 @@ class EvaluateNode(Node):
 
     def _score_orientation(self, sensor: int, stamp: int, xyzw: tuple) -> None:
         frame = self._frame(stamp)
+        if frame is None:
+            return
         error = self.evaluation.add_orientation(sensor, frame, xyzw)
         if error is None:
             return
@@ -251,30 +267,32 @@ class EvaluateNode(Node):
                 if item is None:
                     return
                 self._ready.wait()
+                if self.evaluation is None:
+                    continue  # queued before take_info, which never came: dropped
                 stamp, kind, data = item
                 frame = self._frame(stamp)
+                if frame is None:
+                    continue
                 if kind == 'points':
                     iou = self.evaluation.add_points(frame, data)
                 else:
                     faces = np.arange(len(data) // 3 * 3).reshape(-1, 3)
                     iou = self.evaluation.add_mesh(frame, data, faces)
                 if iou is not None and self._iou is not None:
-                    self._publish_iou(stamp, frame, iou)
+                    self._publish_iou(stamp, frame)
         except Exception:  # a bug: keep its traceback, stop the node
             self.get_logger().error('scoring failed:\n' + traceback.format_exc())
             self.exit_code = 1
             self.done.set()
 
-    def _publish_iou(self, stamp: int, frame: int, iou: float) -> None:
+    def _publish_iou(self, stamp: int, frame: int) -> None:
+        means = self.evaluation.frame_means(frame)
+        if means is None:
+            return
         out = Vector3Stamped()
         out.header.stamp = time_msg(stamp)
         out.header.frame_id = self.frames.world
-        views = self.evaluation.view_scores() or []
-        precisions = [v.precisions[-1] for v in views if len(v.precisions)]
-        recalls = [v.recalls[-1] for v in views if len(v.recalls)]
-        out.vector.x = float(iou)
-        out.vector.y = float(sum(precisions) / len(precisions)) if precisions else 0.0
-        out.vector.z = float(sum(recalls) / len(recalls)) if recalls else 0.0
+        out.vector.x, out.vector.y, out.vector.z = means  # this frame's IoU, precision, recall
         self._iou.publish(out)
 
     # --- the end -------------------------------------------------------------------------------
@@ -324,6 +342,12 @@ class EvaluateNode(Node):
         if self.dropped_bodies:
             self.get_logger().warning(f'{self.dropped_bodies} bodies were not scored: more '
                                       f'than {BODY_BACKLOG} waited at once')
+        if self.dropped_early:
+            self.get_logger().warning(f'{self.dropped_early} values were not scored: more '
+                                      f'than {EARLY_BACKLOG} came before mpi08/take_info')
+        if self.off_stream:
+            self.get_logger().warning(f'{self.off_stream} values were not scored: their stamps '
+                                      f'name no frame of the stream')
         if self.options.report:
             with atomic_output(Path(self.options.report), self.take.inputs) as partial:
                 partial.write_text(json.dumps(report, indent=2, allow_nan=False) + '\n')
