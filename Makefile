@@ -71,7 +71,8 @@ bench: $(DEV_STAMP)
 	$(PY) bench/bench.py
 
 # Live playback for 2 x 10 minutes (recording off, then on): RSS growth, lateness drift,
-# losses. Not part of make test. SOAK_MINUTES=2 for a short check.
+# losses; then 10 minutes of subscribers that come and go. Not part of make test.
+# SOAK_MINUTES=2 for a short check.
 SOAK_MINUTES ?= 10
 soak: $(DEV_STAMP)
 	$(PY) bench/soak.py --minutes $(SOAK_MINUTES)
@@ -81,7 +82,7 @@ stress: $(DEV_STAMP) $(FOXGLOVE)
 	bench/stress.sh 5
 
 # The whole suite from a fresh clone of HEAD, FLAKE_RUNS times (the last FLAKE_LOADED beside
-# two busy loops): the proof that make test does not flake. About 4-6 minutes a run.
+# two busy loops): the proof that make test does not flake. About 8-10 minutes a run.
 FLAKE_RUNS ?= 8
 FLAKE_LOADED ?= 4
 flake:

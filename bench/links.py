@@ -1,4 +1,4 @@
-"""Across hosts and with unruly subscribers (``make bench`` sections 8-10, ``make soak``).
+"""Across hosts and with unruly subscribers (``make bench`` sections 8-11, ``make soak``).
 
 * :func:`png_cost`: what the compressed silhouettes cost: ms and bytes per mask, ours next
   to OpenCV's ``imencode`` (what image_transport's compressed plugin calls) and Pillow's.

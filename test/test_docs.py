@@ -1,5 +1,6 @@
-"""Docs that cannot drift: the generated tables equal what the code says, and the topic
-catalogue they are written from lists exactly the topics a real stream has."""
+"""Docs that cannot drift: the generated tables equal what the code says, the topic catalogue
+they are written from lists exactly the topics a real stream has, and every link between the
+pages reaches a file and a heading."""
 
 from __future__ import annotations
 
@@ -56,3 +57,32 @@ def test_the_docs_show_their_examples_as_the_files_are():
             assert match[2] == (REPO / match[1]).read_text(), (page.name, match[1])
             shown += 1
     assert shown >= 1
+
+
+def _slug(heading: str) -> str:
+    """A heading's anchor as GitHub writes it: lower case, punctuation dropped, spaces to -."""
+    return re.sub(r'[^\w\- ]', '', heading.strip().lower()).replace(' ', '-')
+
+
+def _anchors(page: Path) -> set[str]:
+    text = re.sub(r'```.*?```', '', page.read_text(), flags=re.S)  # no headings in code
+    return {_slug(match[1]) for match in re.finditer(r'^#{1,6} (.+)$', text, flags=re.M)}
+
+
+def test_every_link_between_the_pages_reaches_a_file_and_a_heading():
+    """A page moved or a heading renamed must not leave a link that leads nowhere."""
+    pages = [REPO / 'README.md', REPO / 'CHANGELOG.md', REPO / 'bench' / 'README.md',
+             *sorted((REPO / 'docs').glob('*.md'))]
+    broken = []
+    for page in pages:
+        text = re.sub(r'```.*?```', '', page.read_text(), flags=re.S)
+        for target in re.findall(r'\]\(([^)\s]+)\)', text):
+            if re.match(r'[a-z]+:', target):
+                continue  # a web address
+            path, _, anchor = target.partition('#')
+            linked = (page.parent / path).resolve() if path else page
+            if not linked.exists():
+                broken.append(f'{page.relative_to(REPO)}: {target} (no such file)')
+            elif anchor and linked.suffix == '.md' and anchor not in _anchors(linked):
+                broken.append(f'{page.relative_to(REPO)}: {target} (no such heading)')
+    assert not broken, '\n'.join(broken)

@@ -276,7 +276,7 @@ def _joint_columns(joint_rows: np.ndarray, numbers: list[int],
 
 def _check_unique_joint_ids(ids: np.ndarray, numbers: list[int], path: Path) -> None:
     """No joint id is listed twice (the second listing is named)."""
-    if len(set(ids.tolist())) == len(ids):  # not np.unique: it imports numpy.ma (20-30 ms)
+    if len(set(ids.tolist())) == len(ids):  # not np.unique: it imports numpy.ma
         return
     seen: set[int] = set()
     for k, j in enumerate(ids):

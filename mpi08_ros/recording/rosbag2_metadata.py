@@ -15,8 +15,8 @@ import yaml
 from mpi08_ros.messages.topics import QosSpec
 
 BAG_METADATA_VERSION = 9
-#: libyaml's emitter where PyYAML was built with it: the same text, 6x faster than the
-#: pure-Python one (about 30 ms of every conversion).
+#: libyaml's emitter where PyYAML was built with it: the same text, much faster than the
+#: pure-Python one (figure: bench/README.md).
 _DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 
 
