@@ -23,6 +23,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -153,12 +154,7 @@ def frozen(take_dir: Path, seconds: float = 20.0, setups: dict | None = None,
                 time.sleep(0.01)
             os.kill(stuck.process.pid, signal.SIGSTOP)
             time.sleep(seconds)
-            node.send_signal(signal.SIGINT)
-            node.wait(120)
-            log_file.seek(0)
-            log = log_file.read()
-            match = SUMMARY.search(log)
-            played = int(match[1]) if match else 0
+            log, match, played = _stop_node(node, log_file)
             report = healthy.report(played)
             passes = [{'time': float(m[1]), 'pass': int(m[2]), 'frames': int(m[3]),
                        'fps': float(m[4]), 'p50': float(m[5]), 'p99': float(m[6]),
@@ -321,6 +317,16 @@ def _proc_counts(pid: int) -> tuple[float, int, int]:
     return rss_mb, int(fields['Threads']), len(os.listdir(f'/proc/{pid}/fd'))
 
 
+def _stop_node(node: subprocess.Popen, log_file: Any) -> tuple[str, Any, int]:
+    """Stop a looping playback (SIGINT) and read its log: (log, summary match, frames played)."""
+    node.send_signal(signal.SIGINT)
+    node.wait(120)
+    log_file.seek(0)
+    log = log_file.read()
+    match = SUMMARY.search(log)
+    return log, match, int(match[1]) if match else 0
+
+
 def churn(take_dir: Path, seconds: float, period: float = 2.0, warmup: float = 30.0,
           node_env: dict[str, str] | None = None,
           visitor_topics: list[str] | None = None, kill_every: int = 2) -> dict:
@@ -361,12 +367,7 @@ def churn(take_dir: Path, seconds: float, period: float = 2.0, warmup: float = 3
             if before is None and time.monotonic() - began >= warmup:
                 before = _proc_counts(node.pid)
         after = _proc_counts(node.pid)
-        node.send_signal(signal.SIGINT)
-        node.wait(120)
-        log_file.seek(0)
-        log = log_file.read()
-        match = SUMMARY.search(log)
-        played = int(match[1]) if match else 0
+        log, match, played = _stop_node(node, log_file)
         report = steady.report(played)
         passes = [float(m[6]) for m in PASS.finditer(log)]
         lost_by_topic = {t: n for t, n in report['lost'].items() if n}
