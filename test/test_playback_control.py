@@ -162,7 +162,9 @@ def test_burst_while_playing_is_refused(graph, play, take):
 
 def test_lock_step_waits_for_each_echo_and_counts_a_tracker_that_stops(graph, play, take):
     listener, imu = imu_listener(graph, take)
-    node = play(pace_topic='/tracker/done', pace_timeout=0.2, rate=4.0, end_frame=14,
+    # pace_timeout is what an echo may take: 2 s, so that only the frames never echoed time
+    # out, however loaded the machine (0.2 s timed out frame 7 under two suites at once).
+    node = play(pace_topic='/tracker/done', pace_timeout=2.0, rate=4.0, end_frame=14,
                 start_paused=True, wait_for_subscribers=2)
     echo = publisher(graph, Header, '/tracker/done')
     answered = []
